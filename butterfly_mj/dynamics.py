@@ -1,0 +1,404 @@
+"""Equations of motion of the Butterfly Robot, derived independently of the report's print.
+
+Two models (Sec. 2.2-2.4), both Lagrangian, with the conventions of DESIGN.md:
+
+Generalized coordinates q = (theta, phi)
+    ``M(phi) q'' + C(q, q') q' + G(q) = [u, 0]``. The ball centre in the world is
+    ``Pi(theta) rho(phi)``, its spin is ``theta' - s' phi' / R`` (rolling without slip; the report's
+    eq. 2.24 has ``theta' + phi'``, erratum 2) and the potential ``V = m g (Pi rho)_y``. Hence
+
+    * ``M11 = J_p + J_b + m rho.rho``, ``M12 = s' (m x1 - J_b / R)``, ``M22 = (m + J_b/R^2) s'^2``;
+    * ``G1 = m g (Pi J rho)_y``, ``G2 = m s' g . (Pi tau)`` (erratum 3: the factor s').
+
+Excessive coordinates q = (theta, s, w, psi)
+    The ball centre is ``rho(s) + w n_out(s)`` in the plate frame (w > 0: the ball lifts off),
+    psi is the ball's rotation relative to the plates. The constraints w = 0 and
+    ``s' + R psi' = 0`` (eq. 2.20) enter with multipliers ``lambda = (F_n, F_s)``:
+    ``M q'' + h + dV/dq = Q + W^T lambda``. F_n > 0 means the plates push the ball outward
+    (compression); F_s is the friction force on the ball along tau.
+
+Everything is vectorised: a generalized state is an array of shape ``(..., 4)`` ordered
+(theta, phi, theta', phi') [rad, rad, rad/s, rad/s]; torques broadcast against ``(...)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from butterfly_mj import rim
+from butterfly_mj.geometry import GeometryAt, RimGeometry
+from butterfly_mj.params import RobotParams
+
+__all__ = ["GeneralizedModel", "ExcessiveModel", "contact_forces", "ball_kinematics"]
+
+Array = NDArray[np.float64]
+
+
+def _solve2(M: Array, b: Array) -> Array:
+    """Solve stacked 2x2 systems M x = b (closed form: cheaper than np.linalg.solve here)."""
+    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    x0 = (M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]) / det
+    x1 = (M[..., 0, 0] * b[..., 1] - M[..., 1, 0] * b[..., 0]) / det
+    return np.stack([x0, x1], axis=-1)
+
+
+class GeneralizedModel:
+    """The model in generalized coordinates (theta, phi).
+
+    Parameters
+    ----------
+    params : RobotParams
+    geometry : RimGeometry, optional
+        Defaults to the cached geometry of ``params``.
+    """
+
+    def __init__(self, params: RobotParams, geometry: RimGeometry | None = None) -> None:
+        self.params = params
+        self.geometry = geometry or RimGeometry.from_params(params)
+        p = params
+        R = p.effective_radius
+        self._m, self._g = p.m, p.g
+        self._i0 = p.J_p + p.J_b  # M11 without the ball's orbital part
+        self._jb_over_r = p.J_b / R
+        self._m_eff = p.m + p.J_b / R**2  # translational + rolling inertia of the ball
+
+    # ------------------------------------------------------------------ matrices
+    def mass_matrix(self, phi: ArrayLike, geo: GeometryAt | None = None) -> Array:
+        """M(phi), shape ``S + (2, 2)`` [kg m^2]."""
+        geo = geo or self.geometry.evaluate(phi)
+        m12 = geo.ds * (self._m * geo.x1 - self._jb_over_r)
+        return np.stack(
+            [
+                np.stack([self._i0 + self._m * geo.x10, m12], axis=-1),
+                np.stack([m12, self._m_eff * geo.ds**2], axis=-1),
+            ],
+            axis=-2,
+        )
+
+    def mass_matrix_derivative(self, phi: ArrayLike, geo: GeometryAt | None = None) -> Array:
+        """dM/dphi, shape ``S + (2, 2)``."""
+        geo = geo or self.geometry.evaluate(phi)
+        m = self._m
+        d11 = 2 * m * geo.ds * geo.x5
+        d12 = geo.dds * (m * geo.x1 - self._jb_over_r) + m * geo.ds**2 * geo.x3
+        d22 = 2 * self._m_eff * geo.ds * geo.dds
+        return np.stack([np.stack([d11, d12], -1), np.stack([d12, d22], -1)], axis=-2)
+
+    def coriolis(self, phi: ArrayLike, dtheta: ArrayLike, dphi: ArrayLike, geo=None) -> Array:
+        """C(q, q') q', shape ``S + (2,)`` [N m]."""
+        geo = geo or self.geometry.evaluate(phi)
+        dM = self.mass_matrix_derivative(phi, geo)
+        dtheta, dphi = np.asarray(dtheta, float), np.asarray(dphi, float)
+        h1 = dM[..., 0, 0] * dtheta * dphi + dM[..., 0, 1] * dphi**2
+        h2 = -0.5 * dM[..., 0, 0] * dtheta**2 + 0.5 * dM[..., 1, 1] * dphi**2
+        return np.stack([h1, h2], axis=-1)
+
+    def gravity(self, theta: ArrayLike, phi: ArrayLike, geo: GeometryAt | None = None) -> Array:
+        """G(q) = dV/dq, shape ``S + (2,)`` [N m]."""
+        geo = geo or self.geometry.evaluate(phi)
+        c, s = np.cos(theta), np.sin(theta)
+        mg = self._m * self._g
+        g1 = mg * (c * geo.rho[..., 0] - s * geo.rho[..., 1])
+        g2 = mg * geo.ds * (s * geo.tau[..., 0] + c * geo.tau[..., 1])
+        return np.stack([g1, g2], axis=-1)
+
+    # ------------------------------------------------------------------ energy
+    def potential_energy(self, theta: ArrayLike, phi: ArrayLike, geo=None) -> Array:
+        """V = m g (Pi(theta) rho)_y [J] (zero at the hinge height)."""
+        geo = geo or self.geometry.evaluate(phi)
+        return (
+            self._m * self._g * (np.sin(theta) * geo.rho[..., 0] + np.cos(theta) * geo.rho[..., 1])
+        )
+
+    def energy(self, state: ArrayLike) -> Array:
+        """Total energy T + V [J] of states of shape ``(..., 4)``."""
+        x = np.asarray(state, dtype=float)
+        geo = self.geometry.evaluate(x[..., 1])
+        M = self.mass_matrix(x[..., 1], geo)
+        v = x[..., 2:]
+        kinetic = 0.5 * np.einsum("...i,...ij,...j->...", v, M, v)
+        return kinetic + self.potential_energy(x[..., 0], x[..., 1], geo)
+
+    # ------------------------------------------------------------------ dynamics
+    def accelerations(
+        self, state: ArrayLike, torque: ArrayLike = 0.0, *, lock: str | None = None
+    ) -> Array:
+        """(theta'', phi'') of states ``(..., 4)`` under plate torque ``u`` [N m].
+
+        ``lock="theta"`` holds the plates (theta'' = 0), ``lock="phi"`` glues the ball to the
+        plates (phi'' = 0); the torque then acts on the remaining coordinate only.
+        """
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        geo = self.geometry.evaluate(phi)
+        M = self.mass_matrix(phi, geo)
+        rhs = -self.coriolis(phi, dtheta, dphi, geo) - self.gravity(theta, phi, geo)
+        rhs[..., 0] += torque
+        if lock is None:
+            return _solve2(M, rhs)
+        zero = np.zeros_like(phi)
+        if lock == "theta":
+            return np.stack([zero, rhs[..., 1] / M[..., 1, 1]], axis=-1)
+        if lock == "phi":
+            return np.stack([rhs[..., 0] / M[..., 0, 0], zero], axis=-1)
+        raise ValueError(f"lock: expected None, 'theta' or 'phi', got {lock!r}")
+
+    def split_dynamics(self, state: ArrayLike) -> tuple[Array, Array]:
+        """Drift and input parts of the accelerations: q'' = a0 + b u.
+
+        Returns
+        -------
+        a0, b : ndarray, shape ``(..., 2)``
+            Accelerations at u = 0 and their derivative with respect to u.
+        """
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        geo = self.geometry.evaluate(phi)
+        M = self.mass_matrix(phi, geo)
+        rhs = -self.coriolis(phi, dtheta, dphi, geo) - self.gravity(theta, phi, geo)
+        unit = np.zeros_like(rhs)
+        unit[..., 0] = 1.0
+        return _solve2(M, rhs), _solve2(M, unit)
+
+
+class ExcessiveModel:
+    """The constrained model in excessive coordinates q = (theta, s, w, psi).
+
+    Parameters
+    ----------
+    params : RobotParams
+    geometry : RimGeometry, optional
+    """
+
+    #: Names of the optional lock rows (extra holonomic constraints).
+    LOCKS = ("theta", "ball")
+
+    def __init__(self, params: RobotParams, geometry: RimGeometry | None = None) -> None:
+        self.params = params
+        self.geometry = geometry or RimGeometry.from_params(params)
+        self.radius = params.effective_radius
+
+    def constraint_matrix(self, lock: str | None = None) -> Array:
+        """W of eq. 2.20 (rows: contact w' = 0, rolling s' + R psi' = 0) plus a lock row:
+        ``"theta"`` holds the plates, ``"ball"`` holds s (with rolling, the ball is glued)."""
+        rows = [[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, self.radius]]
+        if lock == "theta":
+            rows.append([1.0, 0.0, 0.0, 0.0])
+        elif lock == "ball":
+            rows.append([0.0, 1.0, 0.0, 0.0])
+        elif lock is not None:
+            raise ValueError(f"lock: expected None, 'theta' or 'ball', got {lock!r}")
+        return np.array(rows)
+
+    def _geometry_at_s(self, s: Array) -> GeometryAt:
+        return self.geometry.evaluate(self.geometry.phi_of_s(s))
+
+    def mass_matrix_and_partials(
+        self, s: ArrayLike, w: ArrayLike, geo: GeometryAt | None = None
+    ) -> tuple[Array, Array, Array]:
+        """M(s, w) and its partial derivatives dM/ds, dM/dw, each of shape ``S + (4, 4)``."""
+        s, w = np.asarray(s, float), np.asarray(w, float)
+        geo = geo or self._geometry_at_s(s)
+        p = self.params
+        m = p.m
+        c, c_s = geo.curvature, geo.dcurvature_ds
+        x1, x3, x5, x6, x10 = geo.x1, geo.x3, geo.x5, geo.x6, geo.x10
+        a = 1.0 + w * c  # speed of the offset point per unit s
+        shape = np.broadcast(s, w).shape
+        M = np.zeros(shape + (4, 4))
+        Ms = np.zeros_like(M)
+        Mw = np.zeros_like(M)
+
+        def put(mat: Array, i: int, j: int, value: Array | float) -> None:
+            mat[..., i, j] = value
+            mat[..., j, i] = value
+
+        put(M, 0, 0, p.J_p + p.J_b + m * (x10 - 2 * w * x1 + w**2))
+        put(M, 0, 1, m * a * (x1 - w))
+        put(M, 0, 2, m * x5)
+        put(M, 0, 3, p.J_b)
+        put(M, 1, 1, m * a**2)
+        put(M, 2, 2, m)
+        put(M, 3, 3, p.J_b)
+        a_s = w * c_s
+        put(Ms, 0, 0, m * (2 * x5 - 2 * w * x3))
+        put(Ms, 0, 1, m * (a_s * (x1 - w) + a * x3))
+        put(Ms, 0, 2, m * (1.0 + x6))
+        put(Ms, 1, 1, 2 * m * a * a_s)
+        put(Mw, 0, 0, m * (2 * w - 2 * x1))
+        put(Mw, 0, 1, m * (c * (x1 - w) - a))
+        put(Mw, 1, 1, 2 * m * a * c)
+        return M, Ms, Mw
+
+    def generalized_forces(self, q: Array, dq: Array) -> tuple[Array, Array]:
+        """Mass matrix and ``h + dV/dq`` (Coriolis/centrifugal plus gravity), shapes
+        ``S + (4, 4)`` and ``S + (4,)``, for coordinates and rates of shape ``S + (4,)``."""
+        theta, s, w = q[..., 0], q[..., 1], q[..., 2]
+        geo = self._geometry_at_s(s)
+        M, Ms, Mw = self.mass_matrix_and_partials(s, w, geo)
+        Mdot = Ms * dq[..., 1, None, None] + Mw * dq[..., 2, None, None]
+        h = np.einsum("...ij,...j->...i", Mdot, dq)
+        h[..., 1] -= 0.5 * np.einsum("...i,...ij,...j->...", dq, Ms, dq)
+        h[..., 2] -= 0.5 * np.einsum("...i,...ij,...j->...", dq, Mw, dq)
+        p = self.params
+        mg = p.m * p.g
+        ct, st = np.cos(theta), np.sin(theta)
+        rb = geo.rho + w[..., None] * geo.n
+        a = 1.0 + w * geo.curvature
+        h[..., 0] += mg * (ct * rb[..., 0] - st * rb[..., 1])
+        h[..., 1] += mg * a * (st * geo.tau[..., 0] + ct * geo.tau[..., 1])
+        h[..., 2] += mg * (st * geo.n[..., 0] + ct * geo.n[..., 1])
+        return M, h
+
+    def solve(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        torque: ArrayLike = 0.0,
+        *,
+        lock: str | None = None,
+        constraint_error: ArrayLike | None = None,
+        baumgarte: tuple[float, float] = (0.0, 0.0),
+    ) -> tuple[Array, Array]:
+        """Accelerations and multipliers of the constrained model.
+
+        Solves ``M q'' - W^T lambda = Q - h - dV/dq`` with
+        ``W q'' = -2 zeta omega W q' - omega^2 c(q)`` (Baumgarte stabilisation).
+
+        Parameters
+        ----------
+        q, dq : array_like, shape ``S + (4,)``
+            (theta, s, w, psi) [rad, m, m, rad] and their rates.
+        torque : array_like, shape ``S``
+            Plate torque u [N m].
+        lock : {None, "theta", "ball"}
+            Optional extra constraint (see :meth:`constraint_matrix`).
+        constraint_error : array_like, shape ``S + (k,)``, optional
+            Position-level violation c(q) of each constraint row (zero if omitted).
+        baumgarte : (zeta, omega)
+            Damping ratio [-] and natural frequency [rad/s] of the constraint stabilisation.
+
+        Returns
+        -------
+        ddq : ndarray, shape ``S + (4,)``
+        lam : ndarray, shape ``S + (k,)``
+            (F_n, F_s [, lock force]) [N, N, N m or N].
+        """
+        q, dq = np.asarray(q, float), np.asarray(dq, float)
+        W = self.constraint_matrix(lock)
+        k = W.shape[0]
+        M, h = self.generalized_forces(q, dq)
+        shape = M.shape[:-2]
+        kkt = np.zeros(shape + (4 + k, 4 + k))
+        kkt[..., :4, :4] = M
+        kkt[..., :4, 4:] = -W.T
+        kkt[..., 4:, :4] = W
+        rhs = np.zeros(shape + (4 + k,))
+        rhs[..., :4] = -h
+        rhs[..., 0] += torque
+        zeta, omega = baumgarte
+        rhs[..., 4:] = -2 * zeta * omega * np.einsum("ij,...j->...i", W, dq)
+        if constraint_error is not None:
+            rhs[..., 4:] -= omega**2 * np.asarray(constraint_error, float)
+        sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
+        return sol[..., :4], sol[..., 4:]
+
+    def energy(self, q: ArrayLike, dq: ArrayLike) -> Array:
+        """T + V [J] for coordinates and rates of shape ``S + (4,)``."""
+        q, dq = np.asarray(q, float), np.asarray(dq, float)
+        geo = self._geometry_at_s(q[..., 1])
+        M, _, _ = self.mass_matrix_and_partials(q[..., 1], q[..., 2], geo)
+        rb = geo.rho + q[..., 2, None] * geo.n
+        th = q[..., 0]
+        V = self.params.m * self.params.g * (np.sin(th) * rb[..., 0] + np.cos(th) * rb[..., 1])
+        return 0.5 * np.einsum("...i,...ij,...j->...", dq, M, dq) + V
+
+    def from_generalized(self, state: ArrayLike, psi: ArrayLike = 0.0) -> tuple[Array, Array]:
+        """Excessive coordinates and rates of generalized states (w = 0, rolling without slip).
+
+        Returns
+        -------
+        q, dq : ndarray, shape ``(..., 4)``
+        """
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        geo = self.geometry.evaluate(phi)
+        ds = geo.ds * dphi
+        zero = np.zeros_like(phi)
+        q = np.stack([theta, geo.s, zero, zero + psi], axis=-1)
+        dq = np.stack([dtheta, ds, zero, -ds / self.radius], axis=-1)
+        return q, dq
+
+    def to_generalized(self, q: ArrayLike, dq: ArrayLike) -> Array:
+        """Generalized states (theta, phi, theta', phi') of excessive coordinates."""
+        q, dq = np.asarray(q, float), np.asarray(dq, float)
+        phi = self.geometry.phi_of_s(q[..., 1])
+        ds = self.geometry.evaluate(phi).ds
+        return np.stack([q[..., 0], phi, dq[..., 0], dq[..., 1] / ds], axis=-1)
+
+
+def contact_forces(
+    model: ExcessiveModel,
+    state: ArrayLike,
+    torque: ArrayLike = 0.0,
+    *,
+    lock: str | None = None,
+) -> tuple[Array, Array]:
+    """Contact forces the Lagrange model predicts for given states and torques.
+
+    Parameters
+    ----------
+    model : ExcessiveModel
+    state : array_like, shape ``(..., 4)``
+        Generalized states (theta, phi, theta', phi'); the ball is taken in contact and rolling.
+    torque : array_like, shape ``(...)``
+        Plate torque u [N m] (ignored when ``lock="theta"``, which holds the plates).
+    lock : {None, "theta", "ball"}
+
+    Returns
+    -------
+    F_n, F_s : ndarray, shape ``(...)``
+        Normal force on the ball along n_out [N] (> 0: contact in compression) and friction
+        force on the ball along tau [N], summed over both plates.
+    """
+    q, dq = model.from_generalized(state)
+    _, lam = model.solve(q, dq, torque, lock=lock)
+    return lam[..., 0], lam[..., 1]
+
+
+def ball_kinematics(
+    model: GeneralizedModel, state: ArrayLike, accelerations: ArrayLike
+) -> dict[str, Array]:
+    """World-frame acceleration of the ball centre and Frenet axes, from (theta, phi) motion.
+
+    Used for Newton's-law checks of the multipliers. Shapes: ``(..., 2)`` vectors.
+
+    Returns
+    -------
+    dict with ``acc`` (ball-centre acceleration [m/s^2]), ``tau`` and ``n`` (world-frame Frenet
+    axes), ``s_ddot`` (arc-length acceleration [m/s^2]).
+    """
+    x = np.asarray(state, float)
+    acc2 = np.asarray(accelerations, float)
+    theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+    ddtheta, ddphi = acc2[..., 0], acc2[..., 1]
+    geo = model.geometry.evaluate(phi)
+    rho, tau, n = geo.rho, geo.tau, geo.n
+    s_dot = geo.ds * dphi
+    s_ddot = geo.dds * dphi**2 + geo.ds * ddphi
+    J = rim.rotate_left
+    rho_t = s_dot[..., None] * tau
+    rho_tt = s_ddot[..., None] * tau + (s_dot**2)[..., None] * geo.kappa
+    body = (
+        ddtheta[..., None] * J(rho)
+        - (dtheta**2)[..., None] * rho
+        + 2 * dtheta[..., None] * J(rho_t)
+        + rho_tt
+    )
+    c, s = np.cos(theta), np.sin(theta)
+
+    def world(v: Array) -> Array:
+        return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+    return {"acc": world(body), "tau": world(tau), "n": world(n), "s_ddot": s_ddot}

@@ -1,0 +1,1 @@
+"""Feedback for the Butterfly Robot: transverse coordinates, Riccati solvers, Floquet analysis."""
