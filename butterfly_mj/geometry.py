@@ -20,6 +20,7 @@ reference the spline is tested against (relative error about 1e-12 on the defaul
 Example
 -------
 >>> from butterfly_mj.params import RobotParams
+from butterfly_mj.quadrature import cumulative_integral
 >>> geom = RimGeometry.from_params(RobotParams())
 >>> at = geom.evaluate([0.0, 0.5])
 >>> at.rho.shape, at.x1.shape
@@ -34,10 +35,10 @@ import functools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
-from scipy.special import roots_legendre
 
 from butterfly_mj import rim
 from butterfly_mj.params import RobotParams
+from butterfly_mj.quadrature import cumulative_integral
 
 __all__ = ["RimGeometry", "GeometryAt"]
 
@@ -244,33 +245,16 @@ class RimGeometry:
         raise RuntimeError("vartheta_exact: Newton iteration did not converge")
 
     def _arc_length(self, vartheta: Array) -> Array:
-        """s(vartheta) = integral of ds/dvartheta from 0 [m].
-
-        Composite Gauss-Legendre (16 nodes on sub-intervals of at most 0.05 rad) between the
-        sorted points, then a cumulative sum: the integrand is analytic, so this is exact to
-        rounding, and one vectorised pass serves a whole grid.
-        """
+        """s(vartheta) = integral of ds/dvartheta from 0 [m], exact to rounding."""
         vt = np.asarray(vartheta, dtype=float)
         points = np.concatenate([[0.0], vt.ravel()])
         order = np.argsort(points, kind="stable")
-        ordered = points[order]
-        gaps = np.diff(ordered)
-        n_sub = np.maximum(1, np.ceil(gaps / 0.05).astype(int))
-        owner = np.repeat(np.arange(gaps.size), n_sub)
-        first = np.repeat(np.cumsum(n_sub) - n_sub, n_sub)
-        k = np.arange(owner.size) - first
-        width = gaps[owner] / n_sub[owner]
-        lo = ordered[owner] + k * width
-        nodes, weights = roots_legendre(16)
-        x = (lo + 0.5 * width)[:, None] + 0.5 * width[:, None] * nodes[None, :]
-        sigma = _closed_form(x, *self._coef)["sigma"]
-        piece = 0.5 * width * (sigma @ weights)
-        per_gap = np.bincount(owner, weights=piece, minlength=gaps.size)
-        cumulative = np.concatenate([[0.0], np.cumsum(per_gap)])
+        cumulative = cumulative_integral(
+            lambda x: _closed_form(x, *self._coef)["sigma"], points[order]
+        )
         s_sorted = np.empty_like(points)
         s_sorted[order] = cumulative
-        s_sorted -= s_sorted[0]  # measured from vartheta = 0
-        return s_sorted[1:].reshape(vt.shape)
+        return (s_sorted[1:] - s_sorted[0]).reshape(vt.shape)
 
     def exact(self, phi: ArrayLike) -> GeometryAt:
         """Closed-form geometry at ``phi`` (slow; the reference for :meth:`evaluate`)."""
