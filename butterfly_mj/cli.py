@@ -9,10 +9,13 @@ from Table 2.1, optionally a TOML file (``--params FILE``) and per-field overrid
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from butterfly_mj import __version__
 from butterfly_mj.errors import UserInputError
@@ -81,11 +84,145 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- plan / design
+def _orbit_from_args(args: argparse.Namespace, params: RobotParams):
+    """(reduced dynamics, phi0, phidot0, description) for --vhc and its overrides."""
+    from butterfly_mj.geometry import RimGeometry
+    from butterfly_mj.planning import ReducedDynamics
+    from butterfly_mj.vhc import PRESETS, make_vhc
+
+    if args.vhc == "family":
+        if args.a is None or args.phidot0 is None:
+            raise UserInputError("--vhc family: needs --a A (and --b B) and --phidot0 V")
+        family, a, b, phi0, phidot0 = "report", args.a, args.b or 0.0, 0.0, args.phidot0
+    else:
+        preset = PRESETS[args.vhc]
+        family, a, b, phi0, phidot0 = preset.family, preset.a, preset.b, preset.phi0, preset.phidot0
+        a = preset.a if args.a is None else args.a
+        b = preset.b if args.b is None else args.b
+        phidot0 = preset.phidot0 if args.phidot0 is None else args.phidot0
+    if args.phi0 is not None:
+        phi0 = args.phi0
+    for name, value in (("--a", a), ("--b", b), ("--phi0", phi0), ("--phidot0", phidot0)):
+        if not np.isfinite(value):
+            raise UserInputError(f"{name}: must be finite, got {value}")
+    geometry = RimGeometry.from_params(params)
+    vhc = make_vhc(family, a, b, geometry)
+    reduced = ReducedDynamics(params, vhc, geometry)
+    return reduced, float(phi0), float(phidot0), {"name": args.vhc, **vhc.describe()}
+
+
+def _add_vhc_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--vhc",
+        choices=["report", "surov2015", "designed", "family"],
+        default="designed",
+        help="VHC preset (default designed); 'family' is theta = phi + a sin2phi + b sin4phi"
+        " with --a, --b, --phidot0",
+    )
+    p.add_argument("--a", type=float, help="family parameter a (overrides the preset's)")
+    p.add_argument("--b", type=float, help="family parameter b (report family only)")
+    p.add_argument("--phi0", type=float, help="initial ball angle [rad] (default 0)")
+    p.add_argument("--phidot0", type=float, help="initial ball angular velocity [rad/s]")
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from butterfly_mj.planning import FeasibilityError, orbit_feasibility, plan_orbit
+
+    params = _params_from_args(args)
+    reduced, phi0, phidot0, vhc_desc = _orbit_from_args(args, params)
+    base = {"vhc": {**vhc_desc, "phi0": phi0, "phidot0": phidot0}, "params": params.to_dict()}
+    zeros = reduced.alpha_zeros()
+    if zeros and args.json:
+        write_json(args.json, {**base, "alpha_sign_definite": False, "alpha_zeros": zeros})
+    try:
+        orbit = plan_orbit(reduced, phi0, phidot0)
+    except FeasibilityError as exc:
+        raise UserInputError(str(exc)) from None
+    feas = orbit_feasibility(orbit)
+    mg = params.m * params.g
+    summary = {
+        **base,
+        "period_s": orbit.period,
+        "period_time_integration_s": orbit.period_time_integration,
+        "phidot_max": orbit.phidot_max,
+        "phidot_min": orbit.phidot_min,
+        "phidot_two_methods_max_diff": orbit.phidot_mismatch,
+        "separatrix_margin": orbit.separatrix_margin,
+        "Fn_min_N": feas["Fn_min_N"],
+        "Fn_min_over_mg": feas["Fn_min_N"] / mg,
+        "friction_ratio_max": feas["friction_ratio_max"],
+        "u_peak_Nm": feas["u_peak_Nm"],
+        "equilibria": [{"phi": e["phi"], "type": e["type"]} for e in reduced.equilibria()],
+        "alpha_sign_definite": True,
+    }
+    _emit(args, f"plan --vhc {args.vhc}", summary)
+    if args.plot:
+        from butterfly_mj import planning_plots as pp
+
+        out = Path(args.plot)
+        mark = (
+            (vhc_desc.get("a", 0.0), vhc_desc.get("b", 0.0))
+            if vhc_desc["family"] == "report"
+            else None
+        )
+        figures = {
+            "phase_portrait.png": pp.plot_phase_portrait(orbit),
+            "feasibility.png": pp.plot_feasibility(orbit, feas, mg),
+            "alpha_scan.png": pp.plot_alpha_scan(params, mark=mark),
+        }
+        for name, fig in figures.items():
+            save_figure(fig, out / name, dpi=120)
+        print(f"  wrote {', '.join(str(out / n) for n in figures)}")
+    return 0
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from butterfly_mj.design import DesignSettings, design_orbit
+
+    params = _params_from_args(args)
+    try:
+        settings = DesignSettings(
+            min_margin=args.min_margin,
+            phidot_floor=args.phidot_floor,
+            fn_min_over_mg=args.fn_min,
+            friction_max=args.friction_max,
+            families=tuple(args.families.split(",")),
+        )
+    except ValueError as exc:
+        raise UserInputError(f"--{exc}") from None
+    best, table = design_orbit(params, settings, progress=not args.no_progress)
+    print(
+        f"{'family':<10} {'a':>9} {'b':>7} {'phidot0':>8} {'T [s]':>7} {'max':>7} {'min':>6}"
+        f" {'Fn/mg':>6} {'|Fs|/Fn':>7}  verdict"
+    )
+    mg = params.m * params.g
+    for c in [best] + table[: args.top]:
+        verdict = "ok" if c.feasible else c.reason
+        print(
+            f"{c.family:<10} {c.a:9.5f} {c.b:7.4f} {c.phidot0:8.4f} {c.period_s:7.3f}"
+            f" {c.phidot_max:7.4f} {c.phidot_min:6.3f} {c.Fn_min_N / mg:6.3f}"
+            f" {c.friction_ratio_max:7.3f}  {verdict}"
+        )
+    summary = {
+        "best": best.row(),
+        "settings": dataclasses.asdict(settings),
+        "params": params.to_dict(),
+        "candidates": [c.row() for c in table[: args.top]],
+        "n_candidates": len(table),
+        "n_feasible": sum(c.feasible for c in table),
+    }
+    if args.json:
+        write_json(args.json, summary)
+        print(f"wrote {args.json}")
+    return 0
+
+
 # --------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     print(
         "demo: the MuJoCo closed-loop episode is not built yet; running the best main job"
-        " available: the report's Sec. 2.5 model verification."
+        " available: the report's Sec. 2.5 model verification and the designed orbit's plan."
     )
     for scenario in ("fixed-ball", "fixed-plates"):
         ns = argparse.Namespace(
@@ -97,7 +234,18 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             plot=str(RENDERS / f"verify_{scenario}.png"),
         )
         _cmd_verify(ns)
-    return 0
+    ns = argparse.Namespace(
+        vhc="designed",
+        a=None,
+        b=None,
+        phi0=None,
+        phidot0=None,
+        params=args.params,
+        param=args.param,
+        json=str(RENDERS / "plan_designed.json"),
+        plot=str(RENDERS / "plan"),
+    )
+    return _cmd_plan(ns)
 
 
 # --------------------------------------------------------------------------- parser
@@ -124,6 +272,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a figure (PNG/PDF/SVG by suffix)")
     p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser(
+        "plan",
+        parents=[common],
+        help="plan a periodic orbit of the second kind on a VHC (report ch. 3)",
+        description="Reduced dynamics, condition 3.7, equilibria, the periodic orbit by two"
+        " methods, and contact forces and torque along it. Exit code 2 when the VHC or the"
+        " initial velocity admits no rotation (the message says where and why).",
+    )
+    _add_vhc_options(p)
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write figures (phase portrait, forces, scan)")
+    p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser(
+        "design",
+        parents=[common],
+        help="search the VHC families for the slowest feasible orbit",
+        description="Grid search plus Nelder-Mead over the report's family and eq. 3.10's for"
+        " the lowest max phi' subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <="
+        " FRICTION_MAX, a separatrix margin and a speed floor. Takes about 2 minutes.",
+    )
+    p.add_argument(
+        "--min-margin",
+        type=float,
+        default=0.25,
+        help="separatrix margin (H - H_sep)/(H_sep - min J) (default 0.25)",
+    )
+    p.add_argument(
+        "--phidot-floor",
+        type=float,
+        default=0.5,
+        help="smallest allowed phi' on the orbit [rad/s] (default 0.5)",
+    )
+    p.add_argument("--fn-min", type=float, default=0.5, help="F_n bound in m g (default 0.5)")
+    p.add_argument(
+        "--friction-max", type=float, default=0.3, help="bound on |F_s|/F_n (default 0.3)"
+    )
+    p.add_argument(
+        "--families",
+        default="report,surov2015",
+        help="comma-separated families to search (default report,surov2015)",
+    )
+    p.add_argument("--top", type=int, default=10, help="candidates to print and save")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--json", metavar="PATH", help="write the best orbit and the table as JSON")
+    p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser(
         "demo",

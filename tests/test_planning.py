@@ -1,0 +1,141 @@
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from butterfly_mj.cli import main
+from butterfly_mj.design import DesignSettings, design_orbit, evaluate_candidate
+from butterfly_mj.dynamics import GeneralizedModel
+from butterfly_mj.geometry import RimGeometry
+from butterfly_mj.planning import (
+    FeasibilityError,
+    ReducedDynamics,
+    invariance_torque,
+    orbit_feasibility,
+    plan_orbit,
+)
+from butterfly_mj.vhc import PRESETS, ReportFamily, Surov2015, make_vhc
+
+
+@pytest.fixture(scope="module")
+def surov(params, geometry):
+    return plan_orbit(ReducedDynamics(params, Surov2015(-0.03, geometry), geometry), 0.0, 0.975)
+
+
+@pytest.fixture(scope="module")
+def designed(params, geometry):
+    p = PRESETS["designed"]
+    reduced = ReducedDynamics(params, make_vhc(p.family, p.a, p.b, geometry), geometry)
+    return plan_orbit(reduced, p.phi0, p.phidot0)
+
+
+def test_report_vhc_violates_condition_37_with_physical_radius(params):
+    reduced = ReducedDynamics(params, ReportFamily(0.585, 0.105))
+    zeros = reduced.alpha_zeros()
+    assert zeros and 0.1 < zeros[0] < 0.2  # DESIGN.md: first near phi = 0.16
+    alpha = reduced.alpha(np.array(zeros))
+    assert np.max(np.abs(alpha)) < 1e-10
+    with pytest.raises(FeasibilityError, match="condition 3.7"):
+        plan_orbit(reduced, 0.0, 1.9)
+
+
+def test_cli_plan_report_exits_2_then_reproduces_with_typo_radius(params, tmp_path, capsys):
+    assert main(["plan", "--vhc", "report"]) == 2
+    err = capsys.readouterr().err
+    assert "condition 3.7" in err and "0.164" in err
+    out = tmp_path / "plan.json"
+    typo = f"effective_radius={params.R_b * params.d / 2}"
+    assert main(["plan", "--vhc", "report", "--param", typo, "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["alpha_sign_definite"] is True
+    assert data["phidot_max"] == pytest.approx(1.9, rel=1e-6)  # the report's max phi'
+    assert data["period_s"] == pytest.approx(data["period_time_integration_s"], rel=1e-8)
+    for key in (
+        "vhc",
+        "params",
+        "phidot_min",
+        "Fn_min_N",
+        "friction_ratio_max",
+        "u_peak_Nm",
+        "equilibria",
+    ):
+        assert key in data
+
+
+def test_period_two_ways_and_phidot_agree(surov):
+    assert surov.period == pytest.approx(surov.period_time_integration, rel=1e-9)
+    assert surov.phidot_mismatch < 1e-7
+    assert surov.phi_of_time(surov.period) == pytest.approx(2 * np.pi, abs=1e-9)
+
+
+def test_integral_of_motion_is_constant_along_zero_dynamics(surov):
+    reduced, zero = surov.reduced, surov.zero
+
+    def rhs(t, x):
+        a, b, g = reduced.coefficients(np.array([x[0]]))
+        return [x[1], -(b[0] * x[1] ** 2 + g[0]) / a[0]]
+
+    # A motion of the first kind (an oscillation) and a rotation: H is conserved for both.
+    for x0 in ([0.3, 0.0], [0.0, 1.3]):
+        sol = solve_ivp(rhs, (0, 6), x0, rtol=1e-12, atol=1e-12, t_eval=np.linspace(0, 6, 300))
+        H = zero.integral_of_motion(sol.y[0], sol.y[1])
+        assert np.ptp(H) <= 1e-8 * np.max(np.abs(H))
+
+
+def test_orbit_symmetric_under_half_turn(surov, designed):
+    phi = np.linspace(0, np.pi, 50)
+    for orbit in (surov, designed):
+        np.testing.assert_allclose(orbit.phidot(phi + np.pi), orbit.phidot(phi), rtol=1e-9)
+
+
+def test_invariance_torque_keeps_the_full_model_on_the_constraint(params, geometry, surov):
+    """Full generalized model + invariance torque reproduces Theta'' phi'^2 + Theta' phi'' and the
+    zero dynamics' phi'' (reduced and full models agree)."""
+    model = GeneralizedModel(params, geometry)
+    phi = np.linspace(0, 2 * np.pi, 77)
+    u = invariance_torque(model, surov, phi)
+    acc = model.accelerations(surov.state(phi), u)
+    _, d1, d2 = surov.vhc.evaluate(phi)
+    phidd = surov.phiddot(phi)
+    np.testing.assert_allclose(acc[:, 1], phidd, atol=1e-9 * np.max(np.abs(phidd)))
+    v = surov.phidot(phi)
+    np.testing.assert_allclose(acc[:, 0], d2 * v**2 + d1 * phidd, atol=1e-9)
+
+
+def test_alpha_sign_and_equilibria(designed):
+    alpha = designed.reduced.alpha(np.linspace(0, 2 * np.pi, 2001))
+    assert np.all(alpha > 0) or np.all(alpha < 0)
+    eqs = designed.reduced.equilibria()
+    types = [e["type"] for e in eqs]
+    assert len(eqs) >= 2 and "saddle" in types and "center" in types
+    gamma = designed.reduced.coefficients(np.array([e["phi"] for e in eqs]))[2]
+    np.testing.assert_allclose(gamma, 0.0, atol=1e-10)
+
+
+def test_below_separatrix_is_rejected(surov):
+    with pytest.raises(FeasibilityError, match="below the separatrix"):
+        plan_orbit(surov.reduced, 0.0, 0.5)
+
+
+def test_designed_orbit_meets_its_margins_and_beats_surov(params, designed, surov):
+    """The issue's bounds: F_n >= 0.5 m g, |F_s|/F_n <= 0.3, and slower than surov2015."""
+    feas = orbit_feasibility(designed)
+    assert feas["Fn_min_N"] >= 0.5 * params.m * params.g
+    assert feas["friction_ratio_max"] <= 0.3
+    assert designed.separatrix_margin >= 0.25 - 1e-4
+    assert designed.phidot_min >= 0.5
+    assert designed.phidot_max < surov.phidot_max
+
+
+def test_design_search_returns_the_best_grid_candidate(params):
+    settings = DesignSettings(
+        report_a=(-0.6, -0.55, 2), report_b=(-0.12, -0.1, 2), surov_a=(-0.03, -0.02, 2)
+    )
+    best, table = design_orbit(params, settings, progress=False, refine=False)
+    assert best.feasible
+    assert all(best.phidot_max <= c.phidot_max for c in table if c.feasible)
+    again = evaluate_candidate(
+        params, RimGeometry.from_params(params), best.family, best.a, best.b, settings
+    )
+    assert again.phidot_max == best.phidot_max  # deterministic
