@@ -204,6 +204,12 @@ class ZeroDynamics:
         """phi'^2 on the level set H = ``level``."""
         return np.exp(-self.psi(phi)) * (level - self.j(phi))
 
+    def separatrix(self, phi: ArrayLike, saddle_phi: float) -> Array:
+        """Upper branch phi'(phi) of the separatrix through the saddle at ``saddle_phi``
+        [rad/s]; NaN where that level set does not reach."""
+        y = self.velocity_squared(phi, float(self.j(saddle_phi)))
+        return np.where(y >= 0, np.sqrt(np.abs(y)), np.nan)
+
     @property
     def is_symmetric(self) -> bool:
         """True when every rotation is periodic (Psi and J vanish over a lap)."""
@@ -283,6 +289,12 @@ class PeriodicOrbit:
         th, d1, _ = self.vhc.evaluate(phi)
         v = self.phidot(phi)
         return np.stack([th, phi, d1 * v, v], axis=-1)
+
+    def integral_of_motion(self, phi: ArrayLike, phidot: ArrayLike) -> Array:
+        """Eq. 4.4 (corrected): I0 = phi'^2 - phi'*(phi)^2 on the level of this orbit
+        [rad^2/s^2]; zero on the orbit, conserved by the zero dynamics only through H."""
+        phi = np.asarray(phi, dtype=float)
+        return np.asarray(phidot, float) ** 2 - self.zero.velocity_squared(phi, self.level)
 
     def phi_of_time(self, t: ArrayLike) -> Array:
         """phi*(t) with phi*(0) = phi0 [rad], any t."""

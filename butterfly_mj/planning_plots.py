@@ -70,8 +70,9 @@ def plot_phase_portrait(orbit: PeriodicOrbit, *, vmax: float | None = None):
     ax2.contour(P, V, H, levels=np.unique(levels), colors="0.7", linewidths=0.7)
     for eq in reduced.equilibria():
         if eq["type"] == "saddle":
-            h_s = float(zero.integral_of_motion(eq["phi"], 0.0))
-            ax2.contour(P, V, H, levels=[h_s], colors="tab:blue", linewidths=1.2)
+            branch = zero.separatrix(phi, eq["phi"])
+            ax2.plot(phi, branch, color="tab:blue", lw=1.2)
+            ax2.plot(phi, -branch, color="tab:blue", lw=1.2)
         ax2.plot(eq["phi"], 0.0, "o" if eq["type"] == "center" else "x", color="k")
     ax2.plot(phi, orbit.phidot(phi), "r", lw=2, label="orbit")
     ax2.set(

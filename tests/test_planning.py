@@ -113,6 +113,16 @@ def test_alpha_sign_and_equilibria(designed):
     np.testing.assert_allclose(gamma, 0.0, atol=1e-10)
 
 
+def test_separatrix_bounds_the_rotations(surov):
+    """The separatrix passes through the saddles at zero speed and lies below the orbit."""
+    phi = np.linspace(0, 2 * np.pi, 500)
+    saddles = [e["phi"] for e in surov.reduced.equilibria() if e["type"] == "saddle"]
+    branch = surov.zero.separatrix(phi, saddles[0])
+    assert surov.zero.separatrix(np.array(saddles), saddles[0]) == pytest.approx(0.0, abs=1e-5)
+    assert np.all(branch < surov.phidot(phi))
+    np.testing.assert_allclose(surov.integral_of_motion(phi, surov.phidot(phi)), 0.0, atol=1e-9)
+
+
 def test_below_separatrix_is_rejected(surov):
     with pytest.raises(FeasibilityError, match="below the separatrix"):
         plan_orbit(surov.reduced, 0.0, 0.5)
