@@ -52,6 +52,8 @@ def _print_summary(title: str, summary: dict[str, Any]) -> None:
     print(title)
     width = max(len(k) for k in summary)
     for key, value in summary.items():
+        if key == "params":  # in the JSON; too long for the terminal
+            continue
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         print(f"  {key:<{width}}  {text}")
 

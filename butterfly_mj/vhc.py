@@ -201,7 +201,7 @@ PRESETS: dict[str, Preset] = {
         -0.0082178,
         0.0,
         0.0,
-        0.500005,
+        0.50002,
         "butterfly-mj design: the slowest rotation meeting the default margins",
     ),
 }
