@@ -116,11 +116,8 @@ def solve_periodic_riccati(
         b = B_spline(t % period)
         return np.block([[a, -inv_gamma * np.outer(b, b)], [-Q, -a.T]])
 
-    X_T = _stable_subspace_guess(hamiltonian, period, k)
-    if not np.all(np.isfinite(X_T)) or np.min(np.linalg.eigvalsh(X_T)) <= 0:
-        X_T = np.eye(k)
-    periods_used = 0
-    for periods_used in range(1, max_periods + 1):  # noqa: B007 (used after the loop)
+    def backward_period(X_T: Array, t_eval: Array | None = None):
+        """Integrate the PRDE from X(T) = X_T back to t = 0."""
         sol = solve_ivp(
             riccati_rhs,
             (period, 0.0),
@@ -128,10 +125,18 @@ def solve_periodic_riccati(
             method="DOP853",
             rtol=1e-12,
             atol=1e-14 * max(1.0, float(np.max(np.abs(X_T)))),
+            t_eval=t_eval,
         )
         if not sol.success:
             raise PeriodicRiccatiError(f"backward Riccati integration failed: {sol.message}")
-        X0 = sol.y[:, -1].reshape(k, k)
+        return sol
+
+    X_T = _stable_subspace_guess(hamiltonian, period, k)
+    if not np.all(np.isfinite(X_T)) or np.min(np.linalg.eigvalsh(X_T)) <= 0:
+        X_T = np.eye(k)
+    periods_used = 0
+    for periods_used in range(1, max_periods + 1):  # noqa: B007 (used after the loop)
+        X0 = backward_period(X_T).y[:, -1].reshape(k, k)
         X0 = 0.5 * (X0 + X0.T)
         change = np.max(np.abs(X0 - X_T)) / np.max(np.abs(X0))
         X_T = X0
@@ -143,16 +148,7 @@ def solve_periodic_riccati(
             f" (last relative change {change:.2e})"
         )
     t_out = np.linspace(0.0, period, n_out)
-    sol = solve_ivp(
-        riccati_rhs,
-        (period, 0.0),
-        X_T.ravel(),
-        method="DOP853",
-        rtol=1e-12,
-        atol=1e-14 * max(1.0, float(np.max(np.abs(X_T)))),
-        t_eval=t_out[::-1],
-    )
-    X = sol.y.T[::-1].reshape(-1, k, k)
+    X = backward_period(X_T, t_out[::-1]).y.T[::-1].reshape(-1, k, k)
     X = 0.5 * (X + np.swapaxes(X, 1, 2))
     X[-1] = X[0]
     if not np.all(np.isfinite(X)) or np.min(np.linalg.eigvalsh(X)) <= 0:
