@@ -1,68 +1,48 @@
-"""Benchmarks behind ``make bench``; prints a Markdown table to paste into BENCHMARKS.md.
+"""``make bench``: run every benchmark and write BENCHMARKS.md (atomically).
 
-Each benchmark reports the median of several repeats (``timeit``), with the machine described by
-``platform`` and the thread count by ``os.cpu_count``.
+Timings are wall-clock on one thread (numpy's BLAS may use both cores for the LMI solve).
 """
 
 from __future__ import annotations
 
+import datetime
 import os
 import platform
-import timeit
+import sys
+from pathlib import Path
 
 import numpy as np
 
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from benchmarks import bench_model, bench_riccati  # noqa: E402
+from butterfly_mj.io import atomic_path  # noqa: E402
 
-def _median_seconds(stmt, number: int, repeat: int = 7) -> float:
-    return float(np.median(timeit.repeat(stmt, number=number, repeat=repeat)) / number)
+SECTIONS = [
+    ("Analytic model", bench_model.run),
+    ("Periodic Riccati solvers and the controller", bench_riccati.run),
+]
 
 
 def main() -> None:
-    params = RobotParams()
-    t_build = _median_seconds(lambda: RimGeometry(params), number=1, repeat=3)
-    geom = RimGeometry.from_params(params)
-    gen, exc = GeneralizedModel(params, geom), ExcessiveModel(params, geom)
-    phi1 = np.array([0.3])
-    phi_many = np.linspace(0, 2 * np.pi, 10_000)
-    x1 = np.array([0.1, 0.3, 0.2, 1.0])
-    xs = np.column_stack([np.zeros(10_000), phi_many, np.zeros(10_000), np.ones(10_000)])
-    rows = [
-        ("geometry build (16384-point grid)", t_build, "s"),
-        ("geometry.evaluate, 1 point", _median_seconds(lambda: geom.evaluate(phi1), 2000), "s"),
-        (
-            "geometry.evaluate, 10k points",
-            _median_seconds(lambda: geom.evaluate(phi_many), 20),
-            "s",
-        ),
-        (
-            "generalized accelerations, 1 state",
-            _median_seconds(lambda: gen.accelerations(x1), 2000),
-            "s",
-        ),
-        (
-            "generalized accelerations, 10k states",
-            _median_seconds(lambda: gen.accelerations(xs), 20),
-            "s",
-        ),
-        (
-            "excessive KKT solve, 10k states",
-            _median_seconds(lambda: exc.solve(*exc.from_generalized(xs)), 5),
-            "s",
-        ),
+    lines = [
+        "# Benchmarks",
+        "",
+        "Written by `make bench` (benchmarks/run_all.py). Machine: "
+        f"{platform.platform()}, {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, numpy {np.__version__};"
+        f" run {datetime.date.today().isoformat()}.",
+        "",
     ]
-    print(
-        f"machine: {platform.platform()}, {platform.processor() or platform.machine()},"
-        f" {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
-    )
-    print()
-    print("| benchmark | median time |")
-    print("| --- | --- |")
-    for name, seconds, _ in rows:
-        print(f"| {name} | {seconds * 1e6:.1f} µs |")
+    for title, func in SECTIONS:
+        print(f"running: {title}", flush=True)
+        lines += [f"## {title}", "", "| benchmark | result |", "| --- | --- |"]
+        lines += [f"| {name} | {value} |" for name, value in func()]
+        lines.append("")
+    text = "\n".join(lines)
+    print(text)
+    with atomic_path(Path(__file__).resolve().parent.parent / "BENCHMARKS.md") as tmp:
+        tmp.write_text(text)
 
 
 if __name__ == "__main__":

@@ -220,6 +220,142 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- stabilize / simulate
+def _parse_q(text: str) -> np.ndarray:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UserInputError(f"--Q {text!r}: expected three numbers q1,q2,q3") from None
+    if len(values) != 3 or not all(np.isfinite(v) and v > 0 for v in values):
+        raise UserInputError(f"--Q {text!r}: expected three positive numbers q1,q2,q3")
+    return np.diag(values)
+
+
+def _add_control_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--solver",
+        choices=["reference", "lmi", "lyapunov"],
+        default="reference",
+        help="gain synthesis: accurate periodic Riccati (default), the report's convex"
+        " Fourier LMI, or the Appendix A periodic Lyapunov synthesis",
+    )
+    p.add_argument(
+        "--Q", default="1,1,1", help="diagonal LQR state weight q1,q2,q3 (default 1,1,1)"
+    )
+    p.add_argument("--gamma", type=float, default=1.0, help="LQR input weight (default 1)")
+    p.add_argument("--fourier", type=int, default=40, help="LMI: Fourier harmonics M (default 40)")
+    p.add_argument("--samples", type=int, default=1000, help="LMI: sample times N (default 1000)")
+    p.add_argument("--torque-limit", type=float, help="saturate the plate torque [N m]")
+
+
+def _stabilization_from_args(args: argparse.Namespace, params: RobotParams):
+    from butterfly_mj.planning import FeasibilityError, plan_orbit
+    from controllers.synthesis import StabilizationError, stabilize
+
+    reduced, phi0, phidot0, vhc_desc = _orbit_from_args(args, params)
+    try:
+        orbit = plan_orbit(reduced, phi0, phidot0)
+    except FeasibilityError as exc:
+        raise UserInputError(str(exc)) from None
+    if args.fourier < 1 or args.samples < 2 * args.fourier + 1:
+        raise UserInputError(
+            f"--fourier/--samples: need M >= 1 and N >= 2M + 1, got M = {args.fourier},"
+            f" N = {args.samples}"
+        )
+    if args.torque_limit is not None and not args.torque_limit > 0:
+        raise UserInputError(f"--torque-limit: must be positive, got {args.torque_limit}")
+    if not (np.isfinite(args.gamma) and args.gamma > 0):
+        raise UserInputError(f"--gamma: must be positive, got {args.gamma}")
+    try:
+        result = stabilize(
+            orbit,
+            solver=args.solver,
+            Q=_parse_q(args.Q),
+            gamma=args.gamma,
+            fourier=args.fourier,
+            samples=args.samples,
+            torque_limit=args.torque_limit,
+        )
+    except StabilizationError as exc:
+        print(f"butterfly-mj: stabilisation failed: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    return orbit, result, vhc_desc
+
+
+def _cmd_stabilize(args: argparse.Namespace) -> int:
+    params = _params_from_args(args)
+    orbit, result, vhc_desc = _stabilization_from_args(args, params)
+    summary = {
+        "vhc": {**vhc_desc, "phi0": orbit.phi0, "phidot0": orbit.phidot0},
+        **result.summary(),
+        "period_s": orbit.period,
+    }
+    _emit(args, f"stabilize --solver {args.solver}", summary)
+    if args.plot:
+        from controllers.plots import plot_gains
+
+        path = Path(args.plot) / f"gains_{args.solver}.png"
+        fig = plot_gains(
+            orbit.phi_of_time(result.t),
+            result.K,
+            result.X,
+            f"{args.solver} gains, orbit {vhc_desc['name']}",
+        )
+        save_figure(fig, path, dpi=120)
+        print(f"  wrote {path}")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from butterfly_mj.analytic_sim import simulate_excessive
+    from butterfly_mj.dynamics import ExcessiveModel
+
+    params = _params_from_args(args)
+    if not (np.isfinite(args.duration) and args.duration > 0):
+        raise UserInputError(f"--duration: must be positive, got {args.duration}")
+    orbit, result, vhc_desc = _stabilization_from_args(args, params)
+    ctrl = result.controller
+    x0 = orbit.state(np.array(orbit.phi0)) if args.start == "orbit" else np.zeros(4)
+    run = simulate_excessive(
+        ExcessiveModel(params),
+        x0,
+        args.duration,
+        torque=lambda t, x: ctrl(x),
+        rtol=1e-10,
+        atol=1e-12,
+        sample_rate=200.0,
+    )
+    x_perp = ctrl.transverse(run.states)
+    norm = np.linalg.norm(x_perp, axis=1)
+    last = run.t >= run.t[-1] - min(orbit.period, run.t[-1] / 2)
+    Fn = run.forces[:, 0]
+    summary = {
+        "model": "analytic",
+        "start": args.start,
+        "vhc": {**vhc_desc, "phi0": orbit.phi0, "phidot0": orbit.phidot0},
+        "duration_s": float(run.t[-1]),
+        "converged": bool(np.max(norm[last]) <= args.tol),
+        "transverse_norm_final": float(norm[-1]),
+        "transverse_norm_max": float(np.max(norm)),
+        "transverse_norm_last_period": float(np.max(norm[last])),
+        "Fn_min_N": float(np.min(Fn)),
+        "lost_contact": bool(np.any(Fn <= 0)),
+        "torque_peak_Nm": float(np.max(np.abs(run.torque))),
+        "phidot_min": float(np.min(run.states[:, 3])),
+        "controller": ctrl.describe(),
+    }
+    _emit(args, f"simulate --model analytic --start {args.start}", summary)
+    if args.plot:
+        from controllers.plots import plot_closed_loop
+
+        fig = plot_closed_loop(
+            run.t, run.states, x_perp, Fn, run.torque, f"analytic closed loop from {args.start}"
+        )
+        save_figure(fig, args.plot, dpi=120)
+        print(f"  wrote {args.plot}")
+    return 0
+
+
 # --------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     print(
@@ -323,6 +459,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser(
+        "stabilize",
+        parents=[common],
+        help="periodic transverse-LQR gains for an orbit, with Floquet analysis (report ch. 4)",
+        description="Transverse linearisation along the orbit, periodic gains (reference Riccati,"
+        " the report's convex Fourier LMI, or the Appendix A Lyapunov synthesis), the LTV"
+        " controllability Gramian and the closed loop's Floquet multipliers. Defaults: --solver"
+        " reference, --Q 1,1,1, --gamma 1, --fourier 40, --samples 1000. Exit 1 if no"
+        " stabilising gain is found.",
+    )
+    _add_vhc_options(p)
+    _add_control_options(p)
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write the gains/eigenvalue figure (Fig. 4.3)")
+    p.set_defaults(func=_cmd_stabilize)
+
+    p = sub.add_parser(
+        "simulate",
+        parents=[common],
+        help="closed-loop simulation of the analytic (excessive-coordinate) model",
+        description="Simulate the constrained model under the transverse controller, starting on"
+        " the orbit or at rest (q = 0, all velocities zero).",
+    )
+    p.add_argument(
+        "--model",
+        choices=["analytic"],
+        default="analytic",
+        help="which model to simulate (MuJoCo episodes: `butterfly-mj episode`)",
+    )
+    p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated time [s] (default 10)")
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=1e-3,
+        help="converged when |x_perp| stays below this over the last period",
+    )
+    _add_vhc_options(p)
+    _add_control_options(p)
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--plot", metavar="PATH", help="write a figure of the run")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
         "demo",
         parents=[common],
         help="the package's main job (what `make demo` runs)",
@@ -339,6 +518,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
+    except BrokenPipeError:  # stdout closed early (e.g. piped into `head`)
+        sys.stderr.close()
+        return 0
     except UserInputError as exc:
         print(f"butterfly-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2

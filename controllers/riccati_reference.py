@@ -23,7 +23,13 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline, make_interp_spline
 
-__all__ = ["RiccatiSolution", "PeriodicRiccatiError", "solve_periodic_riccati"]
+__all__ = [
+    "RiccatiSolution",
+    "PeriodicRiccatiError",
+    "solve_periodic_riccati",
+    "prde_residual",
+    "periodic_splines",
+]
 
 Array = NDArray[np.float64]
 
@@ -55,6 +61,31 @@ class RiccatiSolution:
     periods: int
 
 
+def periodic_splines(
+    t_samples: Array, A: Array, B: Array, period: float
+) -> tuple[CubicSpline, CubicSpline]:
+    """Periodic cubic splines of A(t), B(t) sampled on [0, T)."""
+    tt = np.append(t_samples, period)
+    return (
+        CubicSpline(tt, np.concatenate([A, A[:1]]), bc_type="periodic"),
+        CubicSpline(tt, np.concatenate([B, B[:1]]), bc_type="periodic"),
+    )
+
+
+def prde_residual(t: Array, X: Array, At: Array, Bt: Array, Q: Array, gamma: float) -> float:
+    """Relative PRDE residual of samples X(t) on a uniform grid t[0] = 0 ... t[-1] = T.
+
+    X' is taken from a quintic periodic spline of the samples, so the measure is independent of
+    how X was computed. Returns max ||X' + A^T X + X A - X B B^T X / gamma + Q|| over
+    max ||A^T X + X A + Q|| (entrywise maxima).
+    """
+    dX = make_interp_spline(t, X, k=5, bc_type="periodic").derivative()(t)
+    XB = np.einsum("nij,nj->ni", X, Bt)
+    lyap = np.swapaxes(At, 1, 2) @ X + X @ At + Q
+    res = dX + lyap - np.einsum("ni,nj->nij", XB, XB) / gamma
+    return float(np.max(np.abs(res)) / np.max(np.abs(lyap)))
+
+
 def _stable_subspace_guess(H_of_t, period: float, k: int) -> Array:
     """X(0) from the stable invariant subspace of the Hamiltonian monodromy."""
 
@@ -79,7 +110,7 @@ def solve_periodic_riccati(
     gamma: float,
     period: float,
     *,
-    tol: float = 1e-11,
+    tol: float = 1e-9,
     max_periods: int = 60,
     n_out: int = 4001,
 ) -> RiccatiSolution:
@@ -99,9 +130,7 @@ def solve_periodic_riccati(
         T [s].
     """
     k = A.shape[-1]
-    tt = np.append(t_samples, period)
-    A_spline = CubicSpline(tt, np.concatenate([A, A[:1]]), bc_type="periodic")
-    B_spline = CubicSpline(tt, np.concatenate([B, B[:1]]), bc_type="periodic")
+    A_spline, B_spline = periodic_splines(t_samples, A, B, period)
     inv_gamma = 1.0 / gamma
 
     def riccati_rhs(t: float, y: Array) -> Array:
@@ -155,11 +184,5 @@ def solve_periodic_riccati(
         raise PeriodicRiccatiError("periodic Riccati solution is not positive definite")
     Bt = B_spline(t_out)
     K = -inv_gamma * np.einsum("nij,nj->ni", X, Bt)
-    # Independent residual: quintic periodic spline derivative of the sampled X.
-    dX = make_interp_spline(t_out, X, k=5, bc_type="periodic").derivative()(t_out)
-    At = A_spline(t_out)
-    XB = np.einsum("nij,nj->ni", X, Bt)
-    lyap = np.swapaxes(At, 1, 2) @ X + X @ At + Q
-    res = dX + lyap - inv_gamma * np.einsum("ni,nj->nij", XB, XB)
-    residual = float(np.max(np.abs(res)) / np.max(np.abs(lyap)))
+    residual = prde_residual(t_out, X, A_spline(t_out), Bt, Q, gamma)
     return RiccatiSolution(t=t_out, X=X, K=K, residual=residual, periods=periods_used)

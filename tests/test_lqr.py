@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from butterfly_mj.dynamics import GeneralizedModel
+from butterfly_mj.planning import invariance_torque
+from controllers.gramian import controllability_gramian
+from controllers.lqr import TransverseLQR, orbit_from_preset
+from controllers.synthesis import StabilizationError, stabilize
+from controllers.transverse import TransverseModel
+
+
+@pytest.fixture(scope="module")
+def designed(params):
+    orbit = orbit_from_preset(params, "designed")
+    return orbit, stabilize(orbit)
+
+
+def test_controller_equals_feedback_linearisation_with_gains(designed):
+    """The hot-path table implementation agrees with the model-based one."""
+    orbit, result = designed
+    ctrl, tm = result.controller, TransverseModel(orbit)
+    rng = np.random.default_rng(3)
+    phi = rng.uniform(-2, 9, 40)
+    xp = rng.normal(0, 0.05, (40, 3))
+    states = tm.state(phi, xp)
+    gains = np.array(
+        [
+            np.interp(
+                np.mod(p - orbit.phi0, 2 * np.pi),
+                np.mod(orbit.phi_of_time(result.t) - orbit.phi0, 2 * np.pi)[:-1],
+                result.K[:-1, 0],
+            )
+            for p in phi
+        ]
+    )
+    assert gains.shape == (40,)  # interpolation sanity
+    u_table = ctrl(states)
+    np.testing.assert_allclose(ctrl.transverse(states), xp, atol=1e-9)
+    K = np.column_stack([ctrl._lookup(phi)[:, 4 + i] for i in range(3)])
+    u_model = tm.torque(states, np.sum(K * xp, axis=1))
+    np.testing.assert_allclose(u_table, u_model, rtol=1e-8, atol=1e-12)
+    # Vectorised over many states = one at a time.
+    np.testing.assert_allclose([ctrl(s) for s in states], u_table, rtol=1e-12)
+
+
+def test_on_the_orbit_the_torque_keeps_the_vhc_invariant(params, designed):
+    orbit, result = designed
+    phi = np.linspace(0, 2 * np.pi, 50)
+    expected = invariance_torque(GeneralizedModel(params), orbit, phi)
+    np.testing.assert_allclose(result.controller(orbit.state(phi)), expected, atol=1e-9)
+
+
+def test_torque_limit_saturates(designed):
+    orbit, result = designed
+    limited = TransverseLQR(orbit, orbit.phi_of_time(result.t), result.K, torque_limit=1e-3)
+    u = limited(np.column_stack([np.linspace(-1, 1, 30), np.zeros(30), np.zeros(30), np.zeros(30)]))
+    assert np.max(np.abs(u)) <= 1e-3 and np.any(np.abs(u) == 1e-3)
+    with pytest.raises(ValueError, match="torque_limit"):
+        TransverseLQR(orbit, result.t, result.K, torque_limit=-1.0)
+
+
+@pytest.mark.parametrize("solver", ["reference", "lmi", "lyapunov"])
+def test_every_solver_stabilises(params, solver):
+    orbit = orbit_from_preset(params, "surov2015")
+    kwargs = {"fourier": 16, "samples": 400} if solver == "lmi" else {}
+    result = stabilize(orbit, solver=solver, **kwargs)
+    assert result.floquet.stable and np.max(np.abs(result.floquet.multipliers)) < 1
+    assert np.all(np.isfinite(result.K))
+    assert np.all(result.gramian_eigenvalues > 0)  # controllable on [0, T]
+    summary = result.summary()
+    assert summary["solver"] == solver and len(summary["floquet_multipliers_abs"]) == 3
+    if solver == "lyapunov":
+        assert max(summary["lifted_multipliers_abs"]) <= 0.97**200 * 1.01
+    if solver == "lmi":
+        assert 0 < summary["lmi_gap_to_reference"] < 1
+
+
+def test_bad_weights_are_rejected(designed):
+    orbit, _ = designed
+    with pytest.raises(ValueError, match="Q"):
+        stabilize(orbit, Q=-np.eye(3))
+    with pytest.raises(ValueError, match="gamma"):
+        stabilize(orbit, gamma=0.0)
+    assert issubclass(StabilizationError, RuntimeError)
+
+
+def test_gramian_of_a_constant_system_by_matrix_exponentials():
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.4, 0.1, -0.2]])
+    B = np.array([0.0, 1.0, 0.3])
+    T = 1.5
+    s = np.linspace(0, T, 3001)
+    integrand = np.array([expm(-A * x) @ np.outer(B, B) @ expm(-A * x).T for x in s])
+    expected = np.trapezoid(integrand, s, axis=0)
+    W = controllability_gramian(lambda t: A, lambda t: B, T, 3)
+    np.testing.assert_allclose(W, expected, rtol=1e-6, atol=1e-9)
