@@ -163,6 +163,15 @@ def stabilize(
             t_k, K = lyap.t, lyap.K
             extra["lifted_multipliers_abs"] = np.abs(lyap.lifted_multipliers).tolist()
             solve_time = time.perf_counter() - start
+            # Compare with the LQR (Appendix A asks for it): its gains on the same grid.
+            ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
+            K_lqr = -np.einsum("nij,nj->ni", ref.X, B_spline(ref.t)) / gamma
+            K_lqr_on_grid = CubicSpline(ref.t, K_lqr, bc_type="periodic")(t_k)
+            extra["lqr_gain_min"] = K_lqr.min(axis=0).tolist()
+            extra["lqr_gain_max"] = K_lqr.max(axis=0).tolist()
+            extra["gain_rms_difference_to_lqr"] = np.sqrt(
+                np.mean((K - K_lqr_on_grid) ** 2, axis=0)
+            ).tolist()
         else:
             ref = None
             if solver == "reference":

@@ -70,6 +70,24 @@ class TransverseModel:
         dphi = self.orbit.phidot(phi) + xp[..., 2]
         return np.stack([th + xp[..., 0], phi, d1 * dphi + xp[..., 1], dphi], axis=-1)
 
+    def coordinates_integral(self, state: ArrayLike) -> tuple[Array, Array]:
+        """(phi, (y, y', I)) with the integral-of-motion coordinate I = phi'^2 - phi'*(phi)^2
+        (eq. 4.4, corrected) in place of z; I is defined for motions of both kinds."""
+        x = np.asarray(state, dtype=float)
+        phi, xp = self.coordinates(x)
+        integral = self.orbit.integral_of_motion(phi, x[..., 3])
+        return phi, np.stack([xp[..., 0], xp[..., 1], integral], axis=-1)
+
+    def state_from_integral(self, phi: ArrayLike, x_int: ArrayLike) -> Array:
+        """Inverse of :meth:`coordinates_integral` for phi' >= 0 (I >= -phi'*^2)."""
+        phi = np.asarray(phi, dtype=float)
+        xi = np.asarray(x_int, dtype=float)
+        y_sq = xi[..., 2] + self.orbit.phidot(phi) ** 2
+        if np.any(y_sq < 0):
+            raise ValueError("x_int: I < -phi'*^2 has no real phi'")
+        z = np.sqrt(y_sq) - self.orbit.phidot(phi)
+        return self.state(phi, np.stack([xi[..., 0], xi[..., 1], z], axis=-1))
+
     # ------------------------------------------------------------------ feedback linearisation
     def feedback_terms(self, state: ArrayLike) -> tuple[Array, Array]:
         """K1, P1 with y'' = P1 + K1 u, for states ``(..., 4)``."""

@@ -29,6 +29,21 @@ def test_coordinates_round_trip_and_vanish_on_the_orbit(transverse):
     np.testing.assert_allclose(on, 0.0, atol=1e-12)
 
 
+def test_integral_of_motion_coordinates(transverse):
+    rng = np.random.default_rng(4)
+    phi = rng.uniform(0, 2 * np.pi, 20)
+    xp = np.column_stack([rng.normal(0, 0.1, (20, 2)), rng.uniform(-0.2, 0.5, 20)])
+    states = transverse.state(phi, xp)
+    p2, xi = transverse.coordinates_integral(states)
+    np.testing.assert_allclose(transverse.state_from_integral(p2, xi), states, atol=1e-12)
+    # I and z vanish together: I = (phi'* + z)^2 - phi'*^2 = 2 phi'* z + z^2.
+    z = 1e-3
+    near = transverse.state(phi, np.column_stack([np.zeros((20, 2)), np.full(20, z)]))
+    _, xi = transverse.coordinates_integral(near)
+    v = transverse.orbit.phidot(phi)
+    np.testing.assert_allclose(xi[:, 2], 2 * v * z + z * z, atol=1e-8)
+
+
 def test_feedback_linearisation_gives_double_integrator(transverse):
     rng = np.random.default_rng(2)
     phi = rng.uniform(0, 2 * np.pi, 15)
