@@ -356,6 +356,59 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- MuJoCo model
+def _cmd_mjcf(args: argparse.Namespace) -> int:
+    from butterfly_mj import mjcf
+    from butterfly_mj.mujoco_model import load_model
+
+    params = _params_from_args(args)
+    out = Path(args.out) if args.out else mjcf.DEFAULT_MODEL_DIR
+    if args.torque_limit is not None and not args.torque_limit > 0:
+        raise UserInputError(f"--torque-limit: must be positive, got {args.torque_limit}")
+    mjcf.write_model(params, out, torque_limit=args.torque_limit)
+    model = load_model(params, model_dir=out)  # MuJoCo must accept what was written
+    print(
+        f"wrote {out} (scene.xml, butterfly_robot.xml, assets/, README.md):"
+        f" {model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs"
+    )
+    return 0
+
+
+def _cmd_validate_mujoco(args: argparse.Namespace) -> int:
+    from butterfly_mj.validate_mujoco import validate
+    from controllers.lqr import orbit_from_preset
+
+    params = _params_from_args(args)
+    try:
+        orbit = orbit_from_preset(params, "designed")
+    except UserInputError:
+        orbit = orbit_from_preset(params, "surov2015")
+    summary, rec = validate(params, orbit)
+    _emit(args, "validate-mujoco", {k: v for k, v in summary.items() if k != "details"})
+    if args.json:  # the full summary, with the per-scenario details
+        write_json(args.json, summary)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        mg = params.m * params.g
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+        ax1.plot(rec["t"], rec["states"][:, 1], label="MuJoCo")
+        ax1.plot(rec["t"], rec["phi_analytic"], "--", label="analytic")
+        ax1.set(ylabel="phi [rad]", title="free rolling on locked plates from phi = 0.25 rad")
+        ax1.legend()
+        ax2.plot(rec["t"], rec["forces"][:, 0] / mg, label="MuJoCo (raw)")
+        ax2.plot(rec["t"], rec["Fn_analytic"] / mg, "--", label="Lagrange multiplier")
+        ax2.set(xlabel="t [s]", ylabel="F_n / m g")
+        ax2.legend()
+        path = Path(args.plot) / "validate_rolling.png"
+        save_figure(fig, path, dpi=120)
+        print(f"  wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     print(
@@ -500,6 +553,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a figure of the run")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "mjcf",
+        parents=[common],
+        help="regenerate the MuJoCo model folder from the parameters",
+        description="Write scene.xml, butterfly_robot.xml, assets/plate.stl (trimesh) and"
+        " README.md in the MuJoCo Menagerie layout, then compile it with MuJoCo.",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="output folder (default: the package's models/butterfly_robot)"
+    )
+    p.add_argument("--torque-limit", type=float, help="motor torque limit [N m] (ctrlrange)")
+    p.set_defaults(func=_cmd_mjcf)
+
+    p = sub.add_parser(
+        "validate-mujoco",
+        parents=[common],
+        help="fidelity of the MuJoCo model against the analytic model",
+        description="Static load, free rolling (energy, phi, slip, normal force), glued-ball"
+        " pendulum period, open-loop driven plates, warnings, centring and step rate.",
+    )
+    p.add_argument("--json", metavar="PATH", help="write the summary (with details) as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write the rolling comparison figure")
+    p.set_defaults(func=_cmd_validate_mujoco)
 
     p = sub.add_parser(
         "demo",

@@ -1,0 +1,339 @@
+"""The MuJoCo model at run time: loading, tangent contact boxes, state and contact read-out.
+
+:class:`ButterflyMujoco` owns an ``mjModel``/``mjData`` pair of the generated model and provides
+
+* :meth:`~ButterflyMujoco.update_contact_geometry` — before every step, the rim point closest to
+  the ball (in the plate frame) by Newton's method warm-started from the last one, and the pose of
+  each tangent box's body so that the box face is tangent to the exact rim there;
+* :meth:`~ButterflyMujoco.step` — set the plate torque, update the boxes, ``mj_step``;
+* :meth:`~ButterflyMujoco.get_state` / :meth:`~ButterflyMujoco.set_state` — (theta, phi, theta',
+  phi') through named joints and bodies, and the inverse consistent with rolling without slip;
+* :meth:`~ButterflyMujoco.contact_forces` — MuJoCo's contact forces (``mj_contactForce``) summed per
+  plate and expressed in the Frenet frame at the ball as (F_n, F_s).
+
+Example
+-------
+>>> from butterfly_mj.params import RobotParams
+>>> sim = ButterflyMujoco.from_params(RobotParams())               # doctest: +SKIP
+>>> sim.set_state([0.0, 0.0, 0.0, 0.0]); sim.step(0.0)             # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from butterfly_mj import mjcf
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.geometry import RimGeometry
+from butterfly_mj.params import RobotParams
+
+__all__ = ["ButterflyMujoco", "MujocoModelError", "load_model"]
+
+Array = NDArray[np.float64]
+TWO_PI = 2.0 * math.pi
+
+
+class MujocoModelError(UserInputError):
+    """MuJoCo rejected a generated model; the message carries MuJoCo's text and the parameters."""
+
+
+def load_model(
+    params: RobotParams,
+    *,
+    model_dir: str | Path | None = None,
+    torque_limit: float | None = None,
+    plates_locked: bool = False,
+    collision: str = "tangent",
+    polygon_pieces: int = 360,
+) -> mujoco.MjModel:
+    """Compile the scene of ``params``: the checked-in model for the defaults, else a fresh one
+    (written to a temporary folder; ``plates_locked`` builds the variant without the hinge)."""
+    default = torque_limit is None and not plates_locked and collision == "tangent"
+    if model_dir is None and params == RobotParams() and default:
+        model_dir = mjcf.DEFAULT_MODEL_DIR
+    if model_dir is not None and (Path(model_dir) / "scene.xml").exists():
+        return _compile(Path(model_dir) / "scene.xml", params)
+    with tempfile.TemporaryDirectory(prefix="butterfly_mj_model_") as tmp:
+        folder = mjcf.write_model(
+            params,
+            Path(tmp) / "butterfly_robot",
+            torque_limit=torque_limit,
+            plates_locked=plates_locked,
+            collision=collision,
+            polygon_pieces=polygon_pieces,
+        )
+        return _compile(folder / "scene.xml", params)
+
+
+def _compile(path: Path, params: RobotParams) -> mujoco.MjModel:
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise MujocoModelError(
+            f"MuJoCo rejected the model generated from parameters {params.to_dict()}: {exc}"
+        ) from None
+
+
+class ButterflyMujoco:
+    """One MuJoCo simulation of the robot (see the module docstring).
+
+    Parameters
+    ----------
+    params : RobotParams
+    model : mujoco.MjModel
+        A compiled scene from :func:`load_model`.
+    """
+
+    def __init__(self, params: RobotParams, model: mujoco.MjModel) -> None:
+        self.params = params
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.geometry = RimGeometry.from_params(params)
+        self._d0, self._d2 = params.rim_delta0, params.rim_delta2
+        self.radius = params.effective_radius
+        m = model
+        # Without a hinge (plates locked) theta and theta' read from two constant zero slots.
+        self.has_hinge = any(m.joint(j).name == "hinge" for j in range(m.njnt))
+        if self.has_hinge:
+            self.hinge_qpos = int(m.jnt_qposadr[m.joint("hinge").id])
+            self.hinge_dof = int(m.jnt_dofadr[m.joint("hinge").id])
+            self.actuator = m.actuator("plate_torque").id
+        else:
+            self.hinge_qpos = self.hinge_dof = self.actuator = -1
+        ball_joint = m.joint("ball").id
+        self.ball_qpos = int(m.jnt_qposadr[ball_joint])
+        self.ball_dof = int(m.jnt_dofadr[ball_joint])
+        self.ball_body = m.body("ball").id
+        self.plates_body = m.body("plates").id
+        body_names = {m.body(b).name for b in range(m.nbody)}
+        self.tangent_boxes = "contact_front" in body_names
+        if self.tangent_boxes:
+            self.box_bodies = (m.body("contact_front").id, m.body("contact_back").id)
+            self.box_geoms = (m.geom("edge_front").id, m.geom("edge_back").id)
+            self._box_depth = float(m.geom_size[self.box_geoms[0], 1])
+            self._box_z = (
+                float(m.body_pos[self.box_bodies[0], 2]),
+                float(m.body_pos[self.box_bodies[1], 2]),
+            )
+        self.ball_geom = m.geom("ball").id
+        self.glue = m.equality("glue").id
+        self._vartheta = 0.0  # warm start of the closest-rim-point search
+        self._phi_turns = 0.0  # unwrapping of phi
+        self._last_phi = 0.0
+        self._force = np.zeros(6)
+        self._omega_world = np.zeros(3)
+
+    def _theta(self) -> float:
+        return float(self.data.qpos[self.hinge_qpos]) if self.has_hinge else 0.0
+
+    def _dtheta(self) -> float:
+        return float(self.data.qvel[self.hinge_dof]) if self.has_hinge else 0.0
+
+    @classmethod
+    def from_params(cls, params: RobotParams, **kwargs) -> ButterflyMujoco:
+        return cls(params, load_model(params, **kwargs))
+
+    # ------------------------------------------------------------------ contact geometry
+    def _closest_rim_angle(self, cx: float, cy: float) -> float:
+        """Rim angle of the rim point closest to (cx, cy) in the plate frame (Newton on
+        (r - c) . r' = 0). Hand-written scalar code: this runs before every step, where numpy's
+        per-call overhead would dominate."""
+        d0, d2 = self._d0, self._d2
+        vt = self._vartheta
+        for _ in range(8):
+            s, c = math.sin(vt), math.cos(vt)
+            s2, c2 = 2 * s * c, c * c - s * s
+            de = d0 - d2 * c2
+            d1 = 2 * d2 * s2
+            dd = 4 * d2 * c2
+            rx, ry = de * s, de * c
+            r1x, r1y = d1 * s + de * c, d1 * c - de * s
+            r2x, r2y = (dd - de) * s + 2 * d1 * c, (dd - de) * c - 2 * d1 * s
+            ex, ey = rx - cx, ry - cy
+            f = ex * r1x + ey * r1y
+            df = r1x * r1x + r1y * r1y + ex * r2x + ey * r2y
+            step = f / df
+            vt -= step
+            if abs(step) < 1e-13:
+                break
+        self._vartheta = vt
+        return vt
+
+    def update_contact_geometry(self) -> None:
+        """Find the rim point closest to the ball (plate frame) and move both tangent boxes there
+        (only the closest point is updated for a static polygonal decomposition)."""
+        m, d = self.model, self.data
+        th = self._theta()
+        bx, by = d.qpos[self.ball_qpos], d.qpos[self.ball_qpos + 1]
+        c, s = math.cos(th), math.sin(th)
+        cx, cy = c * bx + s * by, -s * bx + c * by  # ball centre in the plate frame
+        vt = self._closest_rim_angle(cx, cy)
+        if not self.tangent_boxes:
+            return
+        sv, cv = math.sin(vt), math.cos(vt)
+        de = self._d0 - self._d2 * (cv * cv - sv * sv)
+        d1 = 4 * self._d2 * sv * cv
+        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
+        norm = math.hypot(tx, ty)
+        tx, ty = tx / norm, ty / norm
+        nx, ny = -ty, tx  # outward normal k x tau
+        px, py = de * sv - self._box_depth * nx, de * cv - self._box_depth * ny
+        half = 0.5 * math.atan2(ty, tx)
+        qw, qz = math.cos(half), math.sin(half)
+        for body, z in zip(self.box_bodies, self._box_z, strict=True):
+            m.body_pos[body, 0] = px
+            m.body_pos[body, 1] = py
+            m.body_pos[body, 2] = z
+            m.body_quat[body, 0] = qw
+            m.body_quat[body, 3] = qz
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, torque: float = 0.0) -> None:
+        """Apply the plate torque [N m], update the contact boxes, advance one time step."""
+        if self.has_hinge:
+            self.data.ctrl[self.actuator] = torque
+        self.update_contact_geometry()
+        mujoco.mj_step(self.model, self.data)
+
+    def forward(self) -> None:
+        """Recompute derived quantities (contacts, forces) for the current state."""
+        self.update_contact_geometry()
+        mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------ state
+    def ball_in_plate_frame(self) -> tuple[Array, Array]:
+        """Ball centre and its velocity relative to the plates, in the plate frame, (2,) each."""
+        d = self.data
+        th, dth = self._theta(), self._dtheta()
+        p = d.qpos[self.ball_qpos : self.ball_qpos + 2]
+        v = d.qvel[self.ball_dof : self.ball_dof + 2]
+        c, s = math.cos(th), math.sin(th)
+        rel_v = (v[0] + dth * p[1], v[1] - dth * p[0])  # v - theta' k x p, world frame
+        return (
+            np.array([c * p[0] + s * p[1], -s * p[0] + c * p[1]]),
+            np.array([c * rel_v[0] + s * rel_v[1], -s * rel_v[0] + c * rel_v[1]]),
+        )
+
+    def get_state(self) -> Array:
+        """(theta, phi, theta', phi') of the current MuJoCo state; phi is unwrapped."""
+        (cx, cy), (vx, vy) = self.ball_in_plate_frame()
+        raw = math.atan2(cx, cy)
+        # Unwrap against the last reading so phi grows continuously past 2 pi.
+        jump = raw + self._phi_turns - self._last_phi
+        self._phi_turns -= TWO_PI * round(jump / TWO_PI)
+        phi = raw + self._phi_turns
+        self._last_phi = phi
+        dphi = (vx * cy - vy * cx) / (cx * cx + cy * cy)
+        return np.array([self._theta(), phi, self._dtheta(), dphi])
+
+    def ball_spin(self) -> float:
+        """Ball angular velocity about the hinge axis, world frame [rad/s].
+
+        From qvel (the free joint's angular velocity is in the body frame) rather than cvel,
+        which after mj_step still holds the velocity of the step's start."""
+        d = self.data
+        self._omega_world[:] = 0.0
+        mujoco.mju_rotVecQuat(
+            self._omega_world,
+            d.qvel[self.ball_dof + 3 : self.ball_dof + 6],
+            d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7],
+        )
+        return float(self._omega_world[2])
+
+    def ball_z(self) -> float:
+        """Out-of-plane position of the ball centre [m] (0: centred between the plates)."""
+        return float(self.data.qpos[self.ball_qpos + 2])
+
+    def set_state(self, state: ArrayLike) -> None:
+        """Set MuJoCo's state from (theta, phi, theta', phi'), rolling without slip, in contact."""
+        theta, phi, dtheta, dphi = (float(v) for v in np.asarray(state, dtype=float))
+        geo = self.geometry.evaluate(np.array(phi))
+        c, s = math.cos(theta), math.sin(theta)
+        rho, tau = geo.rho, geo.tau
+        ds = float(geo.ds)
+        # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
+        vpx = -dtheta * rho[1] + ds * dphi * tau[0]
+        vpy = dtheta * rho[0] + ds * dphi * tau[1]
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        if self.has_hinge:
+            d.qpos[self.hinge_qpos] = theta
+            d.qvel[self.hinge_dof] = dtheta
+        elif theta != 0.0 or dtheta != 0.0:
+            raise ValueError("state: the plates are locked at theta = 0 in this model")
+        d.qpos[self.ball_qpos : self.ball_qpos + 3] = [
+            c * rho[0] - s * rho[1],
+            s * rho[0] + c * rho[1],
+            0.0,
+        ]
+        d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7] = [1.0, 0.0, 0.0, 0.0]
+        d.qvel[self.ball_dof : self.ball_dof + 3] = [c * vpx - s * vpy, s * vpx + c * vpy, 0.0]
+        # Free-joint angular velocity is in the body frame (identity orientation here).
+        d.qvel[self.ball_dof + 3 : self.ball_dof + 6] = [0.0, 0.0, dtheta - ds * dphi / self.radius]
+        self._vartheta = float(geo.vartheta)
+        self._phi_turns = phi - math.atan2(float(rho[0]), float(rho[1]))
+        self._last_phi = phi
+        self.forward()
+
+    # ------------------------------------------------------------------ forces
+    def contact_forces(self) -> tuple[float, float, int]:
+        """(F_n, F_s, number of ball-plate contacts) from MuJoCo's solver.
+
+        The force on the ball from every ball-box contact, summed, projected on the outward
+        normal n_out and the tangent tau at the ball (world frame) [N]; F_n > 0 in compression.
+        """
+        m, d = self.model, self.data
+        total = np.zeros(3)
+        count = 0
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if self.ball_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, self._force)
+            frame = con.frame.reshape(3, 3)
+            world = frame.T @ self._force[:3]  # force of geom1 on geom2, world frame
+            total += -world if con.geom2 != self.ball_geom else world
+            count += 1
+        th = self._theta()
+        c, s = math.cos(th), math.sin(th)
+        (cx, cy), _ = self.ball_in_plate_frame()
+        vt = self._vartheta
+        sv, cv = math.sin(vt), math.cos(vt)
+        de = self._d0 - self._d2 * (cv * cv - sv * sv)
+        d1 = 4 * self._d2 * sv * cv
+        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
+        norm = math.hypot(tx, ty)
+        tx, ty = tx / norm, ty / norm
+        wtx, wty = c * tx - s * ty, s * tx + c * ty
+        f_s = total[0] * wtx + total[1] * wty
+        f_n = -total[0] * wty + total[1] * wtx  # n_out = k x tau
+        return float(f_n), float(f_s), count
+
+    def slip_speed(self) -> float:
+        """Tangential speed of the ball's contact point relative to the plates [m/s]."""
+        _, (vx, vy) = self.ball_in_plate_frame()
+        vt = self._vartheta
+        sv, cv = math.sin(vt), math.cos(vt)
+        de = self._d0 - self._d2 * (cv * cv - sv * sv)
+        d1 = 4 * self._d2 * sv * cv
+        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
+        norm = math.hypot(tx, ty)
+        s_dot = (vx * tx + vy * ty) / norm
+        return abs(s_dot + self.radius * (self.ball_spin() - self._dtheta()))
+
+    def energy(self) -> float:
+        """Kinetic plus potential energy of plates and ball [J], MuJoCo's own accounting of the
+        current state (all six ball velocities, not the rolling model's)."""
+        mujoco.mj_energyPos(self.model, self.data)
+        mujoco.mj_energyVel(self.model, self.data)
+        return float(self.data.energy[0] + self.data.energy[1])
+
+    def warnings(self) -> int:
+        """Total number of MuJoCo warnings raised so far."""
+        return int(sum(w.number for w in self.data.warning))

@@ -1,0 +1,243 @@
+"""Fidelity of the MuJoCo model against the analytic model (same parameters).
+
+Scenarios (each returns its numbers; :func:`validate` gathers the JSON of
+``butterfly-mj validate-mujoco``):
+
+``static``
+    Plates locked, the ball at rest on the top waist: the mean in-plane F_n from
+    ``mj_contactForce`` over m g (must be 1 within 1 %).
+``rolling``
+    Plates locked, the ball released from rest at phi = 0.25 rad for 2 s: energy loss per second
+    relative to the energy available above rest at the waist (MuJoCo's own energy accounting),
+    |phi_MuJoCo - phi_analytic|, slip speed, and the raw normal force against the Lagrange
+    multiplier evaluated on the same MuJoCo states (rms and max over m g).
+``glued``
+    The ball welded to the plates (equality ``glue``), swinging from (0, pi/2, 0, 0): the period
+    against the elliptic-integral period of the analytic pendulum.
+``driven``
+    From a state on the planned orbit, the orbit's invariance torque applied open loop to both
+    models for 0.5 s: the largest phi difference.
+
+Everything counts MuJoCo warnings and the ball's out-of-plane excursion |z|.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.analytic_sim import simulate_generalized
+from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.mujoco_model import ButterflyMujoco, load_model
+from butterfly_mj.params import RobotParams
+from butterfly_mj.planning import PeriodicOrbit, invariance_torque
+from butterfly_mj.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
+
+__all__ = [
+    "static_rest",
+    "free_rolling",
+    "glued_pendulum",
+    "driven_plates",
+    "step_rate",
+    "validate",
+]
+
+Array = NDArray[np.float64]
+
+
+def _run(sim: ButterflyMujoco, n_steps: int, torque=None) -> dict[str, Array]:
+    """Step ``n_steps`` times; record the state before each step with the forces of that step."""
+    states = np.empty((n_steps, 4))
+    forces = np.empty((n_steps, 3))
+    slip = np.empty(n_steps)
+    energy = np.empty(n_steps + 1)
+    z = np.empty(n_steps)
+    energy[0] = sim.energy()
+    for k in range(n_steps):
+        states[k] = sim.get_state()
+        slip[k] = sim.slip_speed()
+        z[k] = sim.ball_z()
+        sim.step(0.0 if torque is None else torque(k, states[k]))
+        forces[k] = sim.contact_forces()  # solved at the start of this step: pairs with states[k]
+        energy[k + 1] = sim.energy()
+    return {"states": states, "forces": forces, "slip": slip, "energy": energy, "z": z}
+
+
+def static_rest(params: RobotParams, *, duration: float = 1.0) -> dict[str, Any]:
+    """Ball at rest on the top waist of locked plates."""
+    sim = ButterflyMujoco.from_params(params, plates_locked=True)
+    sim.set_state([0.0, 0.0, 0.0, 0.0])
+    n = int(round(duration / sim.model.opt.timestep))
+    rec = _run(sim, n)
+    settled = rec["forces"][n // 2 :, 0]
+    mg = params.m * params.g
+    return {
+        "static_Fn_over_mg": float(np.mean(settled) / mg),
+        "static_Fn_std_over_mg": float(np.std(settled) / mg),
+        "warnings": sim.warnings(),
+        "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
+    }
+
+
+def free_rolling(
+    params: RobotParams, *, phi0: float = 0.25, duration: float = 2.0, model_kwargs=None
+) -> tuple[dict[str, Any], dict[str, Array]]:
+    """Ball released from rest at ``phi0`` on locked plates (see the module docstring)."""
+    sim = ButterflyMujoco.from_params(params, plates_locked=True, **(model_kwargs or {}))
+    dt = sim.model.opt.timestep
+    n = int(round(duration / dt))
+    sim.set_state([0.0, 0.0, 0.0, 0.0])
+    e_rest = sim.energy()
+    sim.set_state([0.0, phi0, 0.0, 0.0])
+    rec = _run(sim, n)
+    t = np.arange(n) * dt
+    ref = simulate_generalized(
+        GeneralizedModel(params), [0.0, phi0, 0.0, 0.0], duration, lock="theta", t_eval=t
+    )
+    Fn_analytic, _ = contact_forces(ExcessiveModel(params), rec["states"], lock="theta")
+    mg = params.m * params.g
+    err = (rec["forces"][:, 0] - Fn_analytic) / mg
+    available = rec["energy"][0] - e_rest
+    summary = {
+        "energy_loss_per_s": float((rec["energy"][0] - rec["energy"][-1]) / available / duration),
+        "phi_err_max_rad": float(np.max(np.abs(rec["states"][:, 1] - ref.states[:, 1]))),
+        "slip_speed_max": float(np.max(rec["slip"])),
+        "Fn_err_rms_over_mg": float(np.sqrt(np.mean(err**2))),
+        "Fn_err_max_over_mg": float(np.max(np.abs(err))),
+        "contacts_min": int(np.min(rec["forces"][:, 2])),
+        "warnings": sim.warnings(),
+        "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
+    }
+    rec.update(t=t, Fn_analytic=Fn_analytic, phi_analytic=ref.states[:, 1])
+    return summary, rec
+
+
+def glued_pendulum(params: RobotParams, *, duration: float = 10.0) -> dict[str, Any]:
+    """Ball welded to the plates; period against the analytic pendulum."""
+    sim = ButterflyMujoco.from_params(params)
+    m, d = sim.model, sim.data
+    sim.set_state(INITIAL_STATE)
+    # Weld at the current relative pose: eq_data[3:6] and [6:10] are the ball's position and
+    # orientation in the plates' frame.
+    q_inv = np.zeros(4)
+    mujoco.mju_negQuat(q_inv, d.xquat[sim.plates_body])
+    rel = np.zeros(3)
+    mujoco.mju_rotVecQuat(rel, d.xpos[sim.ball_body] - d.xpos[sim.plates_body], q_inv)
+    rel_q = np.zeros(4)
+    mujoco.mju_mulQuat(rel_q, q_inv, d.xquat[sim.ball_body])
+    m.eq_data[sim.glue, 3:6] = rel
+    m.eq_data[sim.glue, 6:10] = rel_q
+    d.eq_active[sim.glue] = 1
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # glued: no rolling contact
+    n = int(round(duration / m.opt.timestep))
+    theta = np.empty(n + 1)
+    theta[0] = d.qpos[sim.hinge_qpos]
+    for k in range(n):
+        mujoco.mj_step(m, d)
+        theta[k + 1] = d.qpos[sim.hinge_qpos]
+    t = np.arange(n + 1) * m.opt.timestep
+    i = np.flatnonzero((theta[1:-1] > theta[:-2]) & (theta[1:-1] >= theta[2:])) + 1
+    y0, y1, y2 = theta[i - 1], theta[i], theta[i + 1]
+    peaks = t[i] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * m.opt.timestep
+    period = float(np.mean(np.diff(np.concatenate([[0.0], peaks]))))
+    analytic, _ = fixed_ball(params, duration=duration)
+    excessive = ExcessiveModel(params)
+    return {
+        "pendulum_period_mujoco_s": period,
+        "pendulum_period_analytic_s": analytic["pendulum_period_s"],
+        "pendulum_period_closed_form_s": pendulum_period_closed_form(
+            params, excessive, INITIAL_STATE
+        ),
+        "pendulum_period_rel_err": abs(period - analytic["pendulum_period_s"])
+        / analytic["pendulum_period_s"],
+        "warnings": sim.warnings(),
+    }
+
+
+def driven_plates(
+    params: RobotParams, orbit: PeriodicOrbit, *, duration: float = 0.5
+) -> dict[str, Any]:
+    """The orbit's invariance torque applied open loop to both models from the orbit's start."""
+    sim = ButterflyMujoco.from_params(params)
+    dt = sim.model.opt.timestep
+    n = int(round(duration / dt))
+    x0 = orbit.state(np.array(orbit.phi0))
+    gen = GeneralizedModel(params)
+    t = np.arange(n) * dt
+    u = invariance_torque(gen, orbit, orbit.phi_of_time(t))  # torque history, held per step
+    sim.set_state(x0)
+    rec = _run(sim, n, torque=lambda k, _x: float(u[k]))
+
+    def held(tt: float, _x: Array) -> float:
+        return float(u[min(int(tt / dt + 1e-9), n - 1)])
+
+    ref = simulate_generalized(
+        gen, x0, duration - dt, torque=held, t_eval=t, rtol=1e-10, atol=1e-12
+    )
+    return {
+        "driven_phi_err_max_rad": float(np.max(np.abs(rec["states"][:, 1] - ref.states[:, 1]))),
+        "driven_Fn_min_N": float(np.min(rec["forces"][:, 0])),
+        "warnings": sim.warnings(),
+        "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
+    }
+
+
+def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
+    """Steps per second on one thread at the model's dt, rolling on locked plates.
+
+    ``steps_per_second`` counts mj_step alone (timed around each call, so the contacts stay
+    those of the validated model); ``steps_per_second_with_box_update`` includes the tangent-box
+    update that every step of this model needs.
+    """
+    sim = ButterflyMujoco.from_params(params, plates_locked=True)
+    sim.set_state([0.0, 1.0, 0.0, 0.0])
+    m, d = sim.model, sim.data
+    in_step = 0.0
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.update_contact_geometry()
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d)
+        in_step += time.perf_counter() - t0
+    total = time.perf_counter() - start
+    return {"steps_per_second": steps / in_step, "steps_per_second_with_box_update": steps / total}
+
+
+def validate(params: RobotParams, orbit: PeriodicOrbit) -> tuple[dict[str, Any], dict]:
+    """All scenarios; returns the JSON summary and the rolling run (for plots)."""
+    static = static_rest(params)
+    rolling, rec = free_rolling(params)
+    glued = glued_pendulum(params)
+    driven = driven_plates(params, orbit)
+    rate = step_rate(params)
+    parts = (static, rolling, glued, driven)
+    summary = {
+        "static_Fn_over_mg": static["static_Fn_over_mg"],
+        "energy_loss_per_s": rolling["energy_loss_per_s"],
+        "phi_err_max_rad": rolling["phi_err_max_rad"],
+        "slip_speed_max": rolling["slip_speed_max"],
+        "Fn_err_rms_over_mg": rolling["Fn_err_rms_over_mg"],
+        "Fn_err_max_over_mg": rolling["Fn_err_max_over_mg"],
+        "pendulum_period_rel_err": glued["pendulum_period_rel_err"],
+        "driven_phi_err_max_rad": driven["driven_phi_err_max_rad"],
+        "warnings": int(sum(p["warnings"] for p in parts)),
+        "ball_z_max_m": float(max(p.get("ball_z_max_m", 0.0) for p in parts)),
+        "steps_per_second": rate["steps_per_second"],
+        "steps_per_second_with_box_update": rate["steps_per_second_with_box_update"],
+        "details": {"static": static, "rolling": rolling, "glued": glued, "driven": driven},
+        "mujoco_version": mujoco.__version__,
+        "params": params.to_dict(),
+    }
+    return summary, rec
+
+
+def compile_check(params: RobotParams) -> int:
+    """Compile the scene and step it once; the number of MuJoCo warnings (0 expected)."""
+    sim = ButterflyMujoco(params, load_model(params))
+    sim.set_state([0.0, 0.0, 0.0, 0.0])
+    sim.step(0.0)
+    return sim.warnings()

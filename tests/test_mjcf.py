@@ -1,0 +1,94 @@
+import filecmp
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from butterfly_mj import mjcf
+from butterfly_mj.mujoco_model import ButterflyMujoco, MujocoModelError, _compile, load_model
+from butterfly_mj.params import RobotParams
+
+
+def test_checked_in_model_equals_generator_output(params, tmp_path):
+    out = mjcf.write_model(params, tmp_path / "butterfly_robot")
+    files = ["scene.xml", "butterfly_robot.xml", "README.md", "assets/plate.stl"]
+    for name in files:
+        assert filecmp.cmp(out / name, mjcf.DEFAULT_MODEL_DIR / name, shallow=False), name
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [
+        {},
+        {"plates_locked": True},
+        {"torque_limit": 0.05},
+        {"collision": "polygon", "polygon_pieces": 90},
+    ],
+)
+def test_every_scene_compiles_and_steps_without_warnings(params, variant):
+    sim = ButterflyMujoco(params, load_model(params, **variant))
+    sim.set_state([0.0, 0.3, 0.0, 0.0])
+    for _ in range(50):
+        sim.step(0.0)
+    assert sim.warnings() == 0
+
+
+def test_model_carries_the_parameters(params):
+    m = load_model(params)
+    np.testing.assert_allclose(m.opt.gravity, [0, -params.g, 0])
+    ball = m.body("ball").id
+    assert m.body_mass[ball] == pytest.approx(params.m)
+    np.testing.assert_allclose(m.body_inertia[ball], params.J_b)  # hollow shell, explicit
+    assert m.body_inertia[m.body("plates").id][2] == pytest.approx(params.J_p)
+    np.testing.assert_allclose(m.jnt_axis[m.joint("hinge").id], [0, 0, 1])
+    assert m.geom_size[m.geom("ball").id][0] == pytest.approx(params.R_b)
+    assert m.opt.timestep == pytest.approx(1e-3)
+    assert m.npair == 2 and all(m.pair_dim == 3)
+
+
+def test_plate_mesh_is_a_closed_solid_of_the_rim_area(params):
+    mesh = mjcf.plate_mesh(params, n=4000)
+    assert mesh.is_watertight
+    # Area of the polar curve: (1/2) int delta^2 = pi (delta0^2 + delta2^2 / 2), independent.
+    area = math.pi * (params.rim_delta0**2 + params.rim_delta2**2 / 2)
+    assert mesh.volume == pytest.approx(area * mjcf.PLATE_THICKNESS, rel=1e-5)
+
+
+def test_tangent_box_face_touches_the_rim_at_the_closest_point(params, geometry):
+    sim = ButterflyMujoco.from_params(params)
+    for phi in (0.4, -0.3, 0.1):  # on the top waist, where the plates carry the ball
+        sim.set_state([0.2, phi, 0.0, 0.0])
+        m, d = sim.model, sim.data
+        geo = geometry.evaluate(np.array(phi))
+        rim_point = geo.rho - params.effective_radius * geo.n  # plate frame
+        body = sim.box_bodies[0]
+        pos = m.body_pos[body][:2]
+        depth = m.geom_size[sim.box_geoms[0]][1]
+        np.testing.assert_allclose(pos + depth * geo.n, rim_point, atol=1e-12)
+        angle = 2 * math.atan2(m.body_quat[body][3], m.body_quat[body][0])
+        np.testing.assert_allclose([math.cos(angle), math.sin(angle)], geo.tau, atol=1e-10)
+        for _ in range(3):  # set_state leaves the ball just touching; a step settles it
+            sim.step(0.0)
+        assert d.ncon == 2
+
+
+def test_mujoco_rejection_names_parameters(params, tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><geom type='sphere' size='-1'/></worldbody></mujoco>")
+    with pytest.raises(MujocoModelError, match="MuJoCo rejected the model .*'m': 0.003"):
+        _compile(bad, params)
+
+
+def test_cli_mjcf_writes_a_loadable_model(tmp_path):
+    from butterfly_mj.cli import main
+
+    assert main(["mjcf", "--out", str(tmp_path / "m"), "--param", "m=0.004"]) == 0
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "m" / "scene.xml"))
+    assert model.body_mass[model.body("ball").id] == pytest.approx(0.004)
+    assert main(["mjcf", "--out", str(tmp_path / "n"), "--param", "R_b=0.01"]) == 2
+
+
+def test_parameters_are_checked_before_mujoco():
+    with pytest.raises(ValueError, match="^d:"):
+        RobotParams(d=0.05)

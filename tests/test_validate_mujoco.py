@@ -1,0 +1,20 @@
+import json
+
+from butterfly_mj.cli import main
+
+
+def test_validate_mujoco_meets_the_fidelity_bars(tmp_path):
+    """The issue's bars (uniform polygons lose ~4.7 %/s and fail them)."""
+    out = tmp_path / "v.json"
+    assert main(["validate-mujoco", "--json", str(out)]) == 0
+    v = json.loads(out.read_text())
+    assert abs(v["static_Fn_over_mg"] - 1) <= 0.01
+    assert v["energy_loss_per_s"] <= 0.005
+    assert v["phi_err_max_rad"] <= 0.01
+    assert v["slip_speed_max"] <= 1e-4
+    assert v["Fn_err_rms_over_mg"] <= 0.05 and v["Fn_err_max_over_mg"] <= 0.15
+    assert v["pendulum_period_rel_err"] <= 0.005
+    assert v["driven_phi_err_max_rad"] <= 0.01
+    assert v["warnings"] == 0
+    assert v["ball_z_max_m"] <= 1e-4
+    assert v["details"]["rolling"]["contacts_min"] == 2
