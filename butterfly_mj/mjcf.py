@@ -19,7 +19,8 @@ Modelling choices (measured alternatives in the generated README):
 * The ball's inertia is set explicitly to the report's J_b (a hollow shell); MuJoCo's default
   sphere would be solid.
 * Contacts are explicit pairs with condim 3 (4 or 6 lock the rolling, since the normals tilt out of
-  the plane), elliptic cones, friction 1, solref 0.002 1, solimp 0.99 0.999 0.0005;
+  the plane), elliptic cones, friction 1, solref 0.002 1, solimp 0.95 0.99 0.001 (see the
+  generated README for why not the stiffer 0.99 0.999 0.0005);
   implicitfast integration at dt = 1 ms.
 * World y is up (gravity -y) and the hinge axis is +z, toward the camera, as in the analytic model.
 """
@@ -60,7 +61,7 @@ class ModelSettings:
 
     timestep = 0.001
     solref = "0.002 1"
-    solimp = "0.99 0.999 0.0005"
+    solimp = "0.95 0.99 0.001"
     friction = "1 1 0.005 0.0001 0.0001"
 
 

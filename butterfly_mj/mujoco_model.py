@@ -127,6 +127,8 @@ class ButterflyMujoco:
         self._phi_turns = 0.0  # unwrapping of phi
         self._last_phi = 0.0
         self._force = np.zeros(6)
+        # z of each geom in its plate (front plate at z > 0), for the per-plate force split
+        self._geom_side_z = (m.geom_pos[:, 2] + m.body_pos[m.geom_bodyid, 2]).tolist()
         self._omega_world = np.zeros(3)
 
     def _theta(self) -> float:
@@ -207,22 +209,25 @@ class ButterflyMujoco:
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ state
-    def ball_in_plate_frame(self) -> tuple[Array, Array]:
-        """Ball centre and its velocity relative to the plates, in the plate frame, (2,) each."""
+    def _plate_frame_floats(self) -> tuple[float, float, float, float]:
+        """(cx, cy, vx, vy): ball centre and its velocity relative to the plates, in the plate
+        frame, as Python floats (hot path: no numpy temporaries)."""
         d = self.data
         th, dth = self._theta(), self._dtheta()
-        p = d.qpos[self.ball_qpos : self.ball_qpos + 2]
-        v = d.qvel[self.ball_dof : self.ball_dof + 2]
+        i, j = self.ball_qpos, self.ball_dof
+        px, py = d.qpos[i], d.qpos[i + 1]
+        rvx, rvy = d.qvel[j] + dth * py, d.qvel[j + 1] - dth * px  # v - theta' k x p
         c, s = math.cos(th), math.sin(th)
-        rel_v = (v[0] + dth * p[1], v[1] - dth * p[0])  # v - theta' k x p, world frame
-        return (
-            np.array([c * p[0] + s * p[1], -s * p[0] + c * p[1]]),
-            np.array([c * rel_v[0] + s * rel_v[1], -s * rel_v[0] + c * rel_v[1]]),
-        )
+        return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
+
+    def ball_in_plate_frame(self) -> tuple[Array, Array]:
+        """Ball centre and its velocity relative to the plates, in the plate frame, (2,) each."""
+        cx, cy, vx, vy = self._plate_frame_floats()
+        return np.array([cx, cy]), np.array([vx, vy])
 
     def get_state(self) -> Array:
         """(theta, phi, theta', phi') of the current MuJoCo state; phi is unwrapped."""
-        (cx, cy), (vx, vy) = self.ball_in_plate_frame()
+        cx, cy, vx, vy = self._plate_frame_floats()
         raw = math.atan2(cx, cy)
         # Unwrap against the last reading so phi grows continuously past 2 pi.
         jump = raw + self._phi_turns - self._last_phi
@@ -236,15 +241,16 @@ class ButterflyMujoco:
         """Ball angular velocity about the hinge axis, world frame [rad/s].
 
         From qvel (the free joint's angular velocity is in the body frame) rather than cvel,
-        which after mj_step still holds the velocity of the step's start."""
+        which after mj_step still holds the velocity of the step's start: the z row of the
+        body's rotation matrix times the body-frame angular velocity."""
         d = self.data
-        self._omega_world[:] = 0.0
-        mujoco.mju_rotVecQuat(
-            self._omega_world,
-            d.qvel[self.ball_dof + 3 : self.ball_dof + 6],
-            d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7],
+        w, x, y, z = d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7]
+        j = self.ball_dof + 3
+        return float(
+            2 * (x * z - w * y) * d.qvel[j]
+            + 2 * (y * z + w * x) * d.qvel[j + 1]
+            + (1 - 2 * (x * x + y * y)) * d.qvel[j + 2]
         )
-        return float(self._omega_world[2])
 
     def ball_z(self) -> float:
         """Out-of-plane position of the ball centre [m] (0: centred between the plates)."""
@@ -282,27 +288,10 @@ class ButterflyMujoco:
         self.forward()
 
     # ------------------------------------------------------------------ forces
-    def contact_forces(self) -> tuple[float, float, int]:
-        """(F_n, F_s, number of ball-plate contacts) from MuJoCo's solver.
-
-        The force on the ball from every ball-box contact, summed, projected on the outward
-        normal n_out and the tangent tau at the ball (world frame) [N]; F_n > 0 in compression.
-        """
-        m, d = self.model, self.data
-        total = np.zeros(3)
-        count = 0
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if self.ball_geom not in (con.geom1, con.geom2):
-                continue
-            mujoco.mj_contactForce(m, d, i, self._force)
-            frame = con.frame.reshape(3, 3)
-            world = frame.T @ self._force[:3]  # force of geom1 on geom2, world frame
-            total += -world if con.geom2 != self.ball_geom else world
-            count += 1
+    def _frenet_world(self) -> tuple[float, float]:
+        """World-frame unit tangent at the current closest rim point."""
         th = self._theta()
         c, s = math.cos(th), math.sin(th)
-        (cx, cy), _ = self.ball_in_plate_frame()
         vt = self._vartheta
         sv, cv = math.sin(vt), math.cos(vt)
         de = self._d0 - self._d2 * (cv * cv - sv * sv)
@@ -310,14 +299,58 @@ class ButterflyMujoco:
         tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
         norm = math.hypot(tx, ty)
         tx, ty = tx / norm, ty / norm
-        wtx, wty = c * tx - s * ty, s * tx + c * ty
-        f_s = total[0] * wtx + total[1] * wty
-        f_n = -total[0] * wty + total[1] * wtx  # n_out = k x tau
-        return float(f_n), float(f_s), count
+        return c * tx - s * ty, s * tx + c * ty
+
+    def contact_forces_per_plate(self) -> tuple[float, float, float, float, int]:
+        """(F_n front, F_n back, F_s front, F_s back, number of contacts) [N].
+
+        MuJoCo's force on the ball from each plate's contacts, projected on the outward normal
+        n_out and the tangent tau at the ball; F_n > 0 in compression. This is what
+        ``mj_contactForce`` returns (the force of geom1 on geom2 in the contact frame, whose
+        rows are the normal and two tangents; with elliptic cones the efc forces are exactly
+        these components), read for all contacts at once from ``efc_force``, and sign-flipped
+        where the ball is geom1. The forces are those the last mj_step solved, i.e. of the state
+        before that step.
+        """
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return 0.0, 0.0, 0.0, 0.0, 0
+        con = d.contact
+        geoms = con.geom[:n].tolist()
+        addresses = con.efc_address[:n].tolist()
+        frames = con.frame[:n].tolist()
+        efc = d.efc_force
+        wtx, wty = self._frenet_world()
+        fn = [0.0, 0.0]
+        fs = [0.0, 0.0]
+        count = 0
+        ball = self.ball_geom
+        for (g1, g2), adr, fr in zip(geoms, addresses, frames, strict=True):
+            if g1 == ball:
+                other, sign = g2, -1.0
+            elif g2 == ball:
+                other, sign = g1, 1.0
+            else:
+                continue
+            f0, f1, f2 = efc[adr], efc[adr + 1], efc[adr + 2]
+            # world force = frame^T f (rows of frame: normal, t1, t2); in-plane part only
+            fx = sign * (fr[0] * f0 + fr[3] * f1 + fr[6] * f2)
+            fy = sign * (fr[1] * f0 + fr[4] * f1 + fr[7] * f2)
+            side = 0 if self._geom_side_z[other] >= 0 else 1
+            fs[side] += fx * wtx + fy * wty
+            fn[side] += -fx * wty + fy * wtx  # n_out = k x tau
+            count += 1
+        return fn[0], fn[1], fs[0], fs[1], count
+
+    def contact_forces(self) -> tuple[float, float, int]:
+        """(F_n, F_s, number of ball-plate contacts), summed over both plates [N]."""
+        fn0, fn1, fs0, fs1, count = self.contact_forces_per_plate()
+        return fn0 + fn1, fs0 + fs1, count
 
     def slip_speed(self) -> float:
         """Tangential speed of the ball's contact point relative to the plates [m/s]."""
-        _, (vx, vy) = self.ball_in_plate_frame()
+        _, _, vx, vy = self._plate_frame_floats()
         vt = self._vartheta
         sv, cv = math.sin(vt), math.cos(vt)
         de = self._d0 - self._d2 * (cv * cv - sv * sv)

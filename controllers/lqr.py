@@ -18,6 +18,7 @@ Example
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
@@ -130,6 +131,11 @@ class TransverseLQR:
         table = np.column_stack([cols[f] for f in _FIELDS])
         table[-1] = table[0]
         self._table = CubicSpline(phi - orbit.phi0, table, bc_type="periodic")
+        # Scalar fast path: the spline's piecewise-cubic coefficients on the uniform grid, so that
+        # one state costs one row lookup and Python float arithmetic (see _call_scalar).
+        self._coef = np.ascontiguousarray(np.moveaxis(self._table.c, 0, 1))  # (n, 4, fields)
+        self._h = TWO_PI / n
+        self._n = n
 
     def _lookup(self, phi: Array) -> Array:
         return self._table(np.mod(phi - self.orbit.phi0, TWO_PI))
@@ -152,9 +158,47 @@ class TransverseLQR:
             axis=-1,
         )
 
-    def __call__(self, state: ArrayLike) -> Array:
-        """Plate torque [N m] for states ``(..., 4)`` = (theta, phi, theta', phi')."""
+    def _call_scalar(self, theta: float, phi: float, dtheta: float, dphi: float) -> float:
+        """One state, in Python floats: the per-step hot path of a single simulation, where
+        numpy's per-call overhead would cost more than the arithmetic (same formulas as
+        :meth:`__call__`)."""
+        x = (phi - self.orbit.phi0) % TWO_PI
+        i = min(int(x / self._h), self._n - 1)
+        t = x - i * self._h
+        c = self._coef[i]
+        (th_off, d1, d2, v_star, k_y, k_dy, k_z, ds, dds, x1, x3, x5, x10, rx, ry, tx, ty) = (
+            ((c[0] * t + c[1]) * t + c[2]) * t + c[3]
+        ).tolist()
+        m = self._m
+        coupling = m * x1 - self._jb_r
+        m11 = self._i0 + m * x10
+        m12 = ds * coupling
+        m22 = self._m_eff * ds * ds
+        d11 = 2 * m * ds * x5
+        d12 = dds * coupling + m * ds * ds * x3
+        d22 = 2 * self._m_eff * ds * dds
+        cs, sn = math.cos(theta), math.sin(theta)
+        r1 = -(d11 * dtheta * dphi + d12 * dphi * dphi) - self._mg * (cs * rx - sn * ry)
+        r2 = -(-0.5 * d11 * dtheta * dtheta + 0.5 * d22 * dphi * dphi) - self._mg * ds * (
+            sn * tx + cs * ty
+        )
+        det = m11 * m22 - m12 * m12
+        a_theta = (m22 * r1 - m12 * r2) / det
+        a_phi = (m11 * r2 - m12 * r1) / det
+        P1 = a_theta - d2 * dphi * dphi - d1 * a_phi
+        K1 = (m22 + d1 * m12) / det
+        v = k_y * (theta - th_off - phi) + k_dy * (dtheta - d1 * dphi) + k_z * (dphi - v_star)
+        u = (v - P1) / K1
+        if self.torque_limit is not None:
+            u = min(max(u, -self.torque_limit), self.torque_limit)
+        return u
+
+    def __call__(self, state: ArrayLike) -> Array | float:
+        """Plate torque [N m] for states ``(..., 4)`` = (theta, phi, theta', phi'); a float for
+        a single state."""
         x = np.asarray(state, dtype=float)
+        if x.shape == (4,):
+            return self._call_scalar(*x.tolist())
         theta, phi, dtheta, dphi = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
         t = self._lookup(phi)
         col = lambda name: t[..., _I[name]]  # noqa: E731
