@@ -6,4 +6,11 @@ Topic modules: :mod:`~butterfly_mj.params` (Table 2.1), :mod:`~butterfly_mj.rim`
 Sec. 2.5 scenarios) and :mod:`~butterfly_mj.cli` (the ``butterfly-mj`` command).
 """
 
+import os as _os
+
+# Headless rendering: MuJoCo picks its GL backend when it is first imported, so choose EGL (Mesa
+# renders on the CPU) before any submodule imports mujoco, unless the user chose or has a display.
+if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+    _os.environ["MUJOCO_GL"] = "egl"
+
 __version__ = "0.1.0"

@@ -231,7 +231,7 @@ def _parse_q(text: str) -> np.ndarray:
     return np.diag(values)
 
 
-def _add_control_options(p: argparse.ArgumentParser) -> None:
+def _add_control_options(p: argparse.ArgumentParser, *, q_default: str = "1,1,1") -> None:
     p.add_argument(
         "--solver",
         choices=["reference", "lmi", "lyapunov"],
@@ -240,7 +240,7 @@ def _add_control_options(p: argparse.ArgumentParser) -> None:
         " Fourier LMI, or the Appendix A periodic Lyapunov synthesis",
     )
     p.add_argument(
-        "--Q", default="1,1,1", help="diagonal LQR state weight q1,q2,q3 (default 1,1,1)"
+        "--Q", default=q_default, help=f"diagonal LQR state weight q1,q2,q3 (default {q_default})"
     )
     p.add_argument("--gamma", type=float, default=1.0, help="LQR input weight (default 1)")
     p.add_argument("--fourier", type=int, default=40, help="LMI: Fourier harmonics M (default 40)")
@@ -409,34 +409,164 @@ def _cmd_validate_mujoco(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- MuJoCo episodes
+MUJOCO_Q = "1,1,10"
+MUJOCO_Q_HELP = (
+    " The LQR weight defaults to Q = 1,1,10 here: a heavier weight on z, the orbit's energy level,"
+    " which MuJoCo's first-order integration otherwise offsets by about 1 % (Q = 1,1,1 settles"
+    " at a transverse norm of 0.012 on the designed orbit, Q = 1,1,10 at 0.006)."
+)
+
+
+def _add_episode_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--control-rate",
+        type=float,
+        default=1000.0,
+        help="controller calls per second [Hz] (default 1000, the real robot's loop)",
+    )
+    p.add_argument(
+        "--slip-threshold",
+        type=float,
+        default=0.01,
+        help="end the episode when the slip speed exceeds this [m/s] (default 0.01)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="recorded in the log (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _episode_setup(args: argparse.Namespace):
+    from butterfly_mj.mujoco_model import ButterflyMujoco
+    from butterfly_mj.sim import EpisodeConfig
+
+    params = _params_from_args(args)
+    orbit, result, vhc_desc = _stabilization_from_args(args, params)
+    sim = ButterflyMujoco.from_params(params)
+    config = EpisodeConfig(
+        duration=getattr(args, "duration", None) or 20.0,
+        control_rate=args.control_rate,
+        torque_limit=args.torque_limit,
+        slip_threshold=args.slip_threshold,
+        seed=args.seed,
+    )
+    meta = {
+        "orbit": {
+            **vhc_desc,
+            "phi0": orbit.phi0,
+            "phidot0": orbit.phidot0,
+            "period_s": orbit.period,
+        },
+        "gains_source": result.controller.source,
+    }
+    return params, orbit, result.controller, sim, config, meta
+
+
+def _cmd_episode(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from butterfly_mj.sim import run_episode
+
+    if not (np.isfinite(args.duration) and args.duration > 0):
+        raise UserInputError(f"--duration: must be positive, got {args.duration}")
+    params, orbit, ctrl, sim, config, meta = _episode_setup(args)
+    x0 = orbit.state(np.array(orbit.phi0)) if args.start == "orbit" else np.zeros(4)
+    total = int(round(config.duration * config.control_rate))
+    bar = tqdm(total=total, desc="episode", unit="step", disable=args.no_progress)
+    video = None
+    if args.video:
+        from butterfly_mj.video import EpisodeVideo
+
+        phi = np.linspace(0, 2 * np.pi, 400)
+        video = EpisodeVideo(
+            sim.model,
+            args.video,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            orbit_phi=phi,
+            orbit_phidot=orbit.phidot(phi),
+        )
+    try:
+        log = run_episode(
+            sim,
+            ctrl,
+            x0,
+            config,
+            progress=bar.update,
+            frame_callback=video.frame if video else None,
+            frame_interval_s=1.0 / args.fps,
+            metadata=meta,
+            period_s=orbit.period,
+        )
+    except BaseException:
+        if video:
+            video.__exit__(RuntimeError, None, None)
+        raise
+    finally:
+        bar.close()
+    if video:
+        video.close()
+    summary = {**log.summary(), "start": args.start, "orbit": meta["orbit"]}
+    if video:
+        summary.update(
+            video=str(args.video),
+            video_frames=video.frames,
+            realtime_factor_note="with video rendering",
+        )
+    _emit(args, f"episode --start {args.start}", summary)
+    if args.log:
+        npz, js = log.save(args.log)
+        print(f"  wrote {npz} and {js}")
+    if args.video:
+        print(f"  wrote {args.video} ({video.frames} frames)")
+    return 0
+
+
+def _cmd_crossval(args: argparse.Namespace) -> int:
+    from butterfly_mj.crossval import cross_validate, plot_crossval
+
+    params, orbit, ctrl, sim, config, meta = _episode_setup(args)
+    if not args.periods >= 5 and not args.allow_short:
+        raise UserInputError(
+            f"--periods: at least 5 periods are compared, got {args.periods}"
+            " (--allow-short to override)"
+        )
+    summary, log, series = cross_validate(sim, ctrl, orbit, periods=args.periods, config=config)
+    summary = {**summary, "orbit": meta["orbit"], "gains_source": meta["gains_source"]}
+    _emit(args, "crossval", summary)
+    if args.plot:
+        path = Path(args.plot) / "crossval_forces.png"
+        save_figure(plot_crossval(series, params.m * params.g), path, dpi=120)
+        print(f"  wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     print(
-        "demo: the MuJoCo closed-loop episode is not built yet; running the best main job"
-        " available: the report's Sec. 2.5 model verification and the designed orbit's plan."
+        "demo: a closed-loop MuJoCo episode on the designed orbit (20 s, from the orbit), with"
+        " an offscreen video; outputs in renders/"
     )
-    for scenario in ("fixed-ball", "fixed-plates"):
-        ns = argparse.Namespace(
-            scenario=scenario,
-            params=args.params,
-            param=args.param,
-            duration=10.0,
-            json=str(RENDERS / f"verify_{scenario}.json"),
-            plot=str(RENDERS / f"verify_{scenario}.png"),
-        )
-        _cmd_verify(ns)
-    ns = argparse.Namespace(
-        vhc="designed",
-        a=None,
-        b=None,
-        phi0=None,
-        phidot0=None,
-        params=args.params,
-        param=args.param,
-        json=str(RENDERS / "plan_designed.json"),
-        plot=str(RENDERS / "plan"),
-    )
-    return _cmd_plan(ns)
+    parser = build_parser()
+    argv = [
+        "episode",
+        "--start",
+        "orbit",
+        "--duration",
+        "20",
+        "--video",
+        str(RENDERS / "demo.mp4"),
+        "--json",
+        str(RENDERS / "demo.json"),
+        "--log",
+        str(RENDERS / "demo_log.npz"),
+    ]
+    if args.params:
+        argv += ["--params", args.params]
+    for item in args.param or []:
+        argv += ["--param", item]
+    return _cmd_episode(parser.parse_args(argv))
 
 
 # --------------------------------------------------------------------------- parser
@@ -577,6 +707,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the summary (with details) as JSON")
     p.add_argument("--plot", metavar="DIR", help="write the rolling comparison figure")
     p.set_defaults(func=_cmd_validate_mujoco)
+
+    p = sub.add_parser(
+        "episode",
+        parents=[common],
+        help="a closed-loop MuJoCo episode (the package's main job)",
+        description="Run the MuJoCo model headless under the transverse-LQR controller, acting"
+        " only through the plate motor, from the orbit or from rest; log, summarise and"
+        " optionally render an mp4." + MUJOCO_Q_HELP,
+    )
+    p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+    p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
+    p.add_argument("--video", metavar="PATH", help="render an mp4 (offscreen, MUJOCO_GL=egl)")
+    p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
+    p.add_argument("--width", type=int, default=640, help="video width [px] (default 640)")
+    p.add_argument("--height", type=int, default=480, help="video height [px] (default 480)")
+    p.add_argument("--camera", default="vision", help="scene camera (vision, oblique)")
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--log", metavar="PATH", help="write the per-step log (.npz plus .json)")
+    _add_vhc_options(p)
+    _add_control_options(p, q_default=MUJOCO_Q)
+    _add_episode_options(p)
+    p.set_defaults(func=_cmd_episode)
+
+    p = sub.add_parser(
+        "crossval",
+        parents=[common],
+        help="MuJoCo's contact forces against the Lagrange multipliers, in closed loop",
+        description="Over several periods on the orbit: MuJoCo's F_n and F_s against the"
+        " constrained model's multipliers on the same states and torques (20 ms moving means),"
+        " and the analytic and MuJoCo closed loops from the same state over one period."
+        + MUJOCO_Q_HELP,
+    )
+    p.add_argument(
+        "--periods",
+        type=float,
+        default=5.2,
+        help="orbit periods to simulate (default 5.2, at least 5)",
+    )
+    p.add_argument("--allow-short", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write the force comparison figure")
+    _add_vhc_options(p)
+    _add_control_options(p, q_default=MUJOCO_Q)
+    _add_episode_options(p)
+    p.set_defaults(func=_cmd_crossval)
 
     p = sub.add_parser(
         "demo",

@@ -29,6 +29,9 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     )
     os.close(fd)
     tmp_path = Path(tmp)
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp_path.chmod(0o666 & ~umask)  # mkstemp creates 0600; results are meant to be shared
     try:
         yield tmp_path
         os.replace(tmp_path, path)

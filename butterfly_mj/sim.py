@@ -220,9 +220,8 @@ def run_episode(
     per_control = max(1, int(round(1.0 / (config.control_rate * dt))))
     n_steps = int(round(config.duration / dt))
     n_ctrl = -(-n_steps // per_control)
-    frame_every = None
-    if frame_callback is not None:
-        frame_every = max(1, int(round((frame_interval_s or 1 / 30) / dt)))
+    frame_interval = (frame_interval_s or 1 / 30) if frame_callback is not None else None
+    next_frame = 0.0
     sim.set_state(x0)
     warnings0 = sim.warnings()
     limit = config.torque_limit
@@ -263,8 +262,9 @@ def run_episode(
             torque[k] = u
             slip[k] = slip_speed()
             ball_z[k] = d.qpos[ball_y + 1]
-        if frame_every is not None and step % frame_every == 0:
-            frame_callback(sim, step * dt, state[k])
+        if frame_interval is not None and step * dt >= next_frame - 1e-9:
+            frame_callback(sim, step * dt, x)  # x: the latest controller reading
+            next_frame += frame_interval
         sim_step(u)
         if step % per_control == 0:
             fn0, fn1, fs0, fs1, count = forces()
