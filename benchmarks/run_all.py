@@ -15,13 +15,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import bench_model, bench_mujoco, bench_riccati  # noqa: E402
+from benchmarks import bench_episode, bench_model, bench_mujoco, bench_riccati  # noqa: E402
 from butterfly_mj.io import atomic_path  # noqa: E402
 
 SECTIONS = [
     ("Analytic model", bench_model.run),
     ("Periodic Riccati solvers and the controller", bench_riccati.run),
     ("MuJoCo model (settings: dt = 1 ms, implicitfast, elliptic cone, condim 3)", bench_mujoco.run),
+    (
+        "Closed-loop episodes (designed orbit, Q = 1,1,10; mujoco.batch with 2 threads)",
+        bench_episode.run,
+    ),
 ]
 
 
