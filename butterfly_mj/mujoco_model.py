@@ -167,6 +167,15 @@ class ButterflyMujoco:
         self._vartheta = vt
         return vt
 
+    def _rim_point_tangent(self, vt: float) -> tuple[float, float, float, float]:
+        """Rim point (x, y) and unit tangent (tx, ty) at rim angle ``vt``, plate frame."""
+        sv, cv = math.sin(vt), math.cos(vt)
+        de = self._d0 - self._d2 * (cv * cv - sv * sv)
+        d1 = 4 * self._d2 * sv * cv
+        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
+        norm = math.hypot(tx, ty)
+        return de * sv, de * cv, tx / norm, ty / norm
+
     def update_contact_geometry(self) -> None:
         """Find the rim point closest to the ball (plate frame) and move both tangent boxes there
         (only the closest point is updated for a static polygonal decomposition)."""
@@ -178,14 +187,9 @@ class ButterflyMujoco:
         vt = self._closest_rim_angle(cx, cy)
         if not self.tangent_boxes:
             return
-        sv, cv = math.sin(vt), math.cos(vt)
-        de = self._d0 - self._d2 * (cv * cv - sv * sv)
-        d1 = 4 * self._d2 * sv * cv
-        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
-        norm = math.hypot(tx, ty)
-        tx, ty = tx / norm, ty / norm
-        nx, ny = -ty, tx  # outward normal k x tau
-        px, py = de * sv - self._box_depth * nx, de * cv - self._box_depth * ny
+        rx, ry, tx, ty = self._rim_point_tangent(vt)
+        # box centre one half-depth inside the rim, along -n_out = (ty, -tx)
+        px, py = rx + self._box_depth * ty, ry - self._box_depth * tx
         half = 0.5 * math.atan2(ty, tx)
         qw, qz = math.cos(half), math.sin(half)
         for body, z in zip(self.box_bodies, self._box_z, strict=True):
@@ -292,13 +296,7 @@ class ButterflyMujoco:
         """World-frame unit tangent at the current closest rim point."""
         th = self._theta()
         c, s = math.cos(th), math.sin(th)
-        vt = self._vartheta
-        sv, cv = math.sin(vt), math.cos(vt)
-        de = self._d0 - self._d2 * (cv * cv - sv * sv)
-        d1 = 4 * self._d2 * sv * cv
-        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
-        norm = math.hypot(tx, ty)
-        tx, ty = tx / norm, ty / norm
+        _, _, tx, ty = self._rim_point_tangent(self._vartheta)
         return c * tx - s * ty, s * tx + c * ty
 
     def contact_forces_per_plate(self) -> tuple[float, float, float, float, int]:
@@ -351,13 +349,8 @@ class ButterflyMujoco:
     def slip_speed(self) -> float:
         """Tangential speed of the ball's contact point relative to the plates [m/s]."""
         _, _, vx, vy = self._plate_frame_floats()
-        vt = self._vartheta
-        sv, cv = math.sin(vt), math.cos(vt)
-        de = self._d0 - self._d2 * (cv * cv - sv * sv)
-        d1 = 4 * self._d2 * sv * cv
-        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
-        norm = math.hypot(tx, ty)
-        s_dot = (vx * tx + vy * ty) / norm
+        _, _, tx, ty = self._rim_point_tangent(self._vartheta)
+        s_dot = vx * tx + vy * ty
         return abs(s_dot + self.radius * (self.ball_spin() - self._dtheta()))
 
     def energy(self) -> float:

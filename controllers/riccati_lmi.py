@@ -97,6 +97,21 @@ def is_half_periodic(t: Array, A: Array, B: Array, period: float, *, rtol: float
     )
 
 
+def _fourier_samples(
+    t_samples: Array, A: Array, B: Array, period: float, ks: Array, n_lmi: int, span: float
+) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """Harmonic numbers and kinds (cos 0 / sin 1) of the basis, LMI times, A and B there, and
+    the basis values and derivatives at those times."""
+    harmonics = np.concatenate([[0], np.repeat(ks[1:], 2)])
+    kinds = np.concatenate([[0], np.tile([0, 1], ks.size - 1)])
+    t = np.linspace(0.0, span, n_lmi, endpoint=False)
+    tt = np.append(t_samples, period)
+    At = CubicSpline(tt, np.concatenate([A, A[:1]]), bc_type="periodic")(t)
+    Bt = CubicSpline(tt, np.concatenate([B, B[:1]]), bc_type="periodic")(t)
+    basis, dbasis = _basis(t, harmonics, kinds, period)
+    return harmonics, kinds, At, Bt, basis, dbasis
+
+
 def _svec_index(n: int) -> tuple[Array, Array, Array]:
     """Rows, columns and scale of Clarabel's scaled upper-triangular (column-major) svec."""
     rows, cols, scale = [], [], []
@@ -146,15 +161,11 @@ def solve_lmi(
     if symmetric == "auto":
         symmetric = is_half_periodic(t_samples, A, B, period)
     ks = np.arange(0, fourier + 1, 2 if symmetric else 1)
-    harmonics = np.concatenate([[0], np.repeat(ks[1:], 2)])
-    kinds = np.concatenate([[0], np.tile([0, 1], ks.size - 1)])
     n_lmi = samples // 2 if symmetric else samples
     span = period / 2 if symmetric else period
-    t = np.linspace(0.0, span, n_lmi, endpoint=False)
-    tt = np.append(t_samples, period)
-    At = CubicSpline(tt, np.concatenate([A, A[:1]]), bc_type="periodic")(t)
-    Bt = CubicSpline(tt, np.concatenate([B, B[:1]]), bc_type="periodic")(t)
-    basis, dbasis = _basis(t, harmonics, kinds, period)
+    harmonics, kinds, At, Bt, basis, dbasis = _fourier_samples(
+        t_samples, A, B, period, ks, n_lmi, span
+    )
 
     # Symmetric basis matrices E_p of the k x k unknowns (upper triangle).
     iu, ju = np.triu_indices(k)
@@ -230,13 +241,9 @@ def solve_lmi_cvxpy(
 
     start = time.perf_counter()
     k = A.shape[-1]
-    harmonics = np.concatenate([[0], np.repeat(np.arange(1, fourier + 1), 2)])
-    kinds = np.concatenate([[0], np.tile([0, 1], fourier)])
-    t = np.linspace(0.0, period, samples, endpoint=False)
-    tt = np.append(t_samples, period)
-    At = CubicSpline(tt, np.concatenate([A, A[:1]]), bc_type="periodic")(t)
-    Bt = CubicSpline(tt, np.concatenate([B, B[:1]]), bc_type="periodic")(t)
-    basis, dbasis = _basis(t, harmonics, kinds, period)
+    harmonics, kinds, At, Bt, basis, dbasis = _fourier_samples(
+        t_samples, A, B, period, np.arange(fourier + 1), samples, period
+    )
     Xs = [cp.Variable((k, k), symmetric=True) for _ in harmonics]
     constraints = []
     for n in range(samples):
