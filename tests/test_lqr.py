@@ -34,10 +34,11 @@ def test_controller_equals_feedback_linearisation_with_gains(designed):
             for p in phi
         ]
     )
-    assert gains.shape == (40,)  # interpolation sanity
     u_table = ctrl(states)
     np.testing.assert_allclose(ctrl.transverse(states), xp, atol=1e-9)
     K = np.column_stack([ctrl._lookup(phi)[:, 4 + i] for i in range(3)])
+    # The gains, given at sample times, are tabulated against phi*(t): same values at phi.
+    np.testing.assert_allclose(K[:, 0], gains, rtol=2e-3)
     u_model = tm.torque(states, np.sum(K * xp, axis=1))
     np.testing.assert_allclose(u_table, u_model, rtol=1e-8, atol=1e-12)
     # Vectorised over many states = one at a time.
