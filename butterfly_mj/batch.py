@@ -145,9 +145,10 @@ class BatchRunner:
             self.body_quat[:, body, 0] = np.cos(half)
             self.body_quat[:, body, 3] = np.sin(half)
 
-    def step(self, torques: ArrayLike | None = None) -> None:
-        """Apply plate torques (nsim,), move the boxes, advance every simulation one step."""
+    def step(self, torques: ArrayLike | None = None, ids: ArrayLike | None = None) -> None:
+        """Apply plate torques (nsim,), move the boxes, advance the simulations ``ids``
+        (default all) one step."""
         if torques is not None:
             self.ctrl[:, 0] = torques
         self.update_contact_geometry()
-        self.batch.step()
+        self.batch.step(ids)

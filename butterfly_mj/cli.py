@@ -542,6 +542,62 @@ def _cmd_crossval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_roa(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from butterfly_mj.batch import BatchRunner
+    from butterfly_mj.io import save_npz
+    from butterfly_mj.mujoco_model import load_model
+    from butterfly_mj.roa import plot_roa, report_grid, sweep
+
+    if not (np.isfinite(args.duration) and args.duration > 1.0):
+        raise UserInputError(
+            f"--duration: must exceed 1 s (the last second is judged), got {args.duration}"
+        )
+    if not args.tol > 0:
+        raise UserInputError(f"--tol: must be positive, got {args.tol}")
+    params = _params_from_args(args)
+    orbit, result, vhc_desc = _stabilization_from_args(args, params)
+    states = report_grid(args.points)
+    model = load_model(params)
+    total = int(states.shape[0] * round(args.duration * 1000))
+    with tqdm(
+        total=total, desc="roa", unit="step", unit_scale=True, disable=args.no_progress
+    ) as bar:
+        res = sweep(
+            lambda n: BatchRunner(params, model, n),
+            result.controller,
+            states,
+            duration=args.duration,
+            tol=args.tol,
+            progress=bar.update,
+        )
+    summary = {
+        **res.summary(),
+        "duration_s": args.duration,
+        "tol": args.tol,
+        "grid": {"points": args.points, "phi0": sorted(set(states[:, 1].round(6)))},
+        "orbit": {**vhc_desc, "phi0": orbit.phi0, "phidot0": orbit.phidot0},
+        "gains_source": result.controller.source,
+    }
+    _emit(args, "roa", summary)
+    if args.log:
+        save_npz(
+            args.log,
+            states=res.states,
+            attracted=res.attracted,
+            lost_contact=res.lost_contact,
+            diverged=res.diverged,
+            final_transverse_norm=res.final_transverse_norm,
+        )
+        print(f"  wrote {args.log}")
+    if args.plot:
+        path = Path(args.plot) / "roa.png"
+        save_figure(plot_roa(res), path, dpi=110)
+        print(f"  wrote {path}")
+    return 0
+
+
 # --------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     print(
@@ -752,6 +808,31 @@ def build_parser() -> argparse.ArgumentParser:
     _add_control_options(p, q_default=MUJOCO_Q)
     _add_episode_options(p)
     p.set_defaults(func=_cmd_crossval)
+
+    p = sub.add_parser(
+        "roa",
+        parents=[common],
+        help="region of attraction in MuJoCo on the report's grid (Sec. 5.2), batched",
+        description="Simulate every initial state of the report's grid (phi0 in 5 values;"
+        " POINTS values each of theta0 in [-pi, pi], phi0' and theta0' in [-10, 10]) in MuJoCo"
+        " under the controller, in batches (mujoco.batch); a state is attracted when contact is"
+        " never lost for 20 ms and |x_perp| stays below TOL over the last second." + MUJOCO_Q_HELP,
+    )
+    p.add_argument("--points", type=int, default=11, help="grid points per range (default 11)")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated time [s] (default 10)")
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=0.05,
+        help="transverse-norm bound over the last second (default 0.05)",
+    )
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--log", metavar="PATH", help="write the per-state outcome (.npz)")
+    p.add_argument("--plot", metavar="DIR", help="write the Figure 5.2-style plot")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_vhc_options(p)
+    _add_control_options(p, q_default=MUJOCO_Q)
+    p.set_defaults(func=_cmd_roa)
 
     p = sub.add_parser(
         "demo",
