@@ -461,6 +461,18 @@ def _episode_setup(args: argparse.Namespace):
     return params, orbit, result.controller, sim, config, meta
 
 
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserInputError(
+            f"--camera-size {text!r}: expected WIDTHxHEIGHT, e.g. 640x480"
+        ) from None
+    if not (16 <= w <= 1280 and 16 <= h <= 960):
+        raise UserInputError(f"--camera-size {text!r}: between 16x16 and 1280x960 px")
+    return w, h
+
+
 def _cmd_episode(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -487,10 +499,26 @@ def _cmd_episode(args: argparse.Namespace) -> int:
             orbit_phi=phi,
             orbit_phidot=orbit.phidot(phi),
         )
+    sensor = ctrl
+    if args.sensor == "camera":
+        from butterfly_mj.camera import BallCamera, CameraInTheLoop
+        from butterfly_mj.dynamics import GeneralizedModel
+
+        width, height = _parse_size(args.camera_size)
+        model = GeneralizedModel(params)
+        sensor = CameraInTheLoop(
+            ctrl,
+            BallCamera(sim.model, width=width, height=height),
+            sim.data,
+            rate_hz=args.camera_rate,
+            delay_s=args.camera_delay,
+            control_dt=1.0 / config.control_rate,
+            predictor=lambda x, u: float(model.accelerations(x, u)[1]),
+        )
     try:
         log = run_episode(
             sim,
-            ctrl,
+            sensor,
             x0,
             config,
             progress=bar.update,
@@ -507,7 +535,16 @@ def _cmd_episode(args: argparse.Namespace) -> int:
         bar.close()
     if video:
         video.close()
-    summary = {**log.summary(), "start": args.start, "orbit": meta["orbit"]}
+    summary = {**log.summary(), "start": args.start, "orbit": meta["orbit"], "sensor": args.sensor}
+    if args.sensor == "camera":
+        err = np.array(sensor.errors)
+        late = err[:, 0] >= min(1.0, err[-1, 0] / 2)
+        summary.update(
+            camera_frames=sensor.frames,
+            camera_misses=sensor.misses,
+            phi_estimate_err_rms_rad=float(np.sqrt(np.mean(err[late, 1] ** 2))),
+            phidot_estimate_err_rms=float(np.sqrt(np.mean(err[late, 2] ** 2))),
+        )
     if video:
         summary.update(
             video=str(args.video),
@@ -781,6 +818,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="vision", help="scene camera (vision, oblique)")
     p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
     p.add_argument("--log", metavar="PATH", help="write the per-step log (.npz plus .json)")
+    p.add_argument(
+        "--sensor",
+        choices=["state", "camera"],
+        default="state",
+        help="what the controller sees: MuJoCo's state (default), or (experimental) the"
+        " encoder plus the simulated camera read with OpenCV (slow: one render per frame)",
+    )
+    p.add_argument("--camera-rate", type=float, default=60.0, help="camera frames/s (default 60)")
+    p.add_argument(
+        "--camera-delay",
+        type=float,
+        default=0.008,
+        help="camera latency [s], compensated (default 0.008, the real robot's)",
+    )
+    p.add_argument("--camera-size", default="640x480", help="camera image WxH (default 640x480)")
     _add_vhc_options(p)
     _add_control_options(p, q_default=MUJOCO_Q)
     _add_episode_options(p)
