@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.geometry import RimGeometry
+from butterfly_mj.mujoco_model import ball_pose_from_state
 from butterfly_mj.params import RobotParams
 
 __all__ = ["BatchRunner"]
@@ -71,30 +72,20 @@ class BatchRunner:
     def set_states(self, states: ArrayLike) -> None:
         """Set every simulation from generalized states (nsim, 4), rolling, in contact."""
         x = np.asarray(states, dtype=float).reshape(self.nsim, 4)
-        theta, phi, dtheta, dphi = x.T
-        geo = self.geometry.evaluate(phi)
-        c, s = np.cos(theta), np.sin(theta)
-        rho, tau = geo.rho, geo.tau
-        vpx = -dtheta * rho[:, 1] + geo.ds * dphi * tau[:, 0]
-        vpy = dtheta * rho[:, 0] + geo.ds * dphi * tau[:, 1]
+        pose = ball_pose_from_state(self.geometry, self._R, x)
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         q, v = self.qpos, self.qvel
-        q[:, self._hq] = theta
-        v[:, self._hv] = dtheta
-        b = self._bq
-        q[:, b] = c * rho[:, 0] - s * rho[:, 1]
-        q[:, b + 1] = s * rho[:, 0] + c * rho[:, 1]
-        q[:, b + 2] = 0.0
+        q[:, self._hq] = x[:, 0]
+        v[:, self._hv] = x[:, 2]
+        b, j = self._bq, self._bv
+        q[:, b], q[:, b + 1], q[:, b + 2] = pose["x"], pose["y"], 0.0
         q[:, b + 3 : b + 7] = [1.0, 0.0, 0.0, 0.0]
-        j = self._bv
-        v[:, j] = c * vpx - s * vpy
-        v[:, j + 1] = s * vpx + c * vpy
+        v[:, j], v[:, j + 1] = pose["vx"], pose["vy"]
         v[:, j + 2 : j + 5] = 0.0
-        v[:, j + 5] = dtheta - geo.ds * dphi / self._R
-        self._vartheta = geo.vartheta.copy()
-        raw = np.arctan2(rho[:, 0], rho[:, 1])
-        self._turns = phi - raw
-        self._last_phi = phi.copy()
+        v[:, j + 5] = pose["spin"]
+        self._vartheta = pose["vartheta"].copy()
+        self._turns = pose["turns"]
+        self._last_phi = x[:, 1].copy()
         self.update_contact_geometry()
         self.batch.forward()
 

@@ -33,10 +33,35 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.geometry import RimGeometry
 from butterfly_mj.params import RobotParams
 
-__all__ = ["ButterflyMujoco", "MujocoModelError", "load_model"]
+__all__ = ["ButterflyMujoco", "MujocoModelError", "load_model", "ball_pose_from_state"]
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
+
+
+def ball_pose_from_state(geometry: RimGeometry, radius: float, states: ArrayLike) -> dict:
+    """Ball position, velocity and spin in the world for generalized states (n, 4), in contact
+    and rolling without slip; also the rim angle and the branch of phi (for unwrapping).
+
+    Returns arrays of shape (n,): ``x, y, vx, vy, spin, vartheta, turns``.
+    """
+    x = np.atleast_2d(np.asarray(states, dtype=float))
+    theta, phi, dtheta, dphi = x.T
+    geo = geometry.evaluate(phi)
+    c, s = np.cos(theta), np.sin(theta)
+    rho, tau = geo.rho, geo.tau
+    # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
+    vpx = -dtheta * rho[:, 1] + geo.ds * dphi * tau[:, 0]
+    vpy = dtheta * rho[:, 0] + geo.ds * dphi * tau[:, 1]
+    return {
+        "x": c * rho[:, 0] - s * rho[:, 1],
+        "y": s * rho[:, 0] + c * rho[:, 1],
+        "vx": c * vpx - s * vpy,
+        "vy": s * vpx + c * vpy,
+        "spin": dtheta - geo.ds * dphi / radius,
+        "vartheta": geo.vartheta,
+        "turns": phi - np.arctan2(rho[:, 0], rho[:, 1]),
+    }
 
 
 class MujocoModelError(UserInputError):
@@ -126,10 +151,8 @@ class ButterflyMujoco:
         self._vartheta = 0.0  # warm start of the closest-rim-point search
         self._phi_turns = 0.0  # unwrapping of phi
         self._last_phi = 0.0
-        self._force = np.zeros(6)
         # z of each geom in its plate (front plate at z > 0), for the per-plate force split
         self._geom_side_z = (m.geom_pos[:, 2] + m.body_pos[m.geom_bodyid, 2]).tolist()
-        self._omega_world = np.zeros(3)
 
     def _theta(self) -> float:
         return float(self.data.qpos[self.hinge_qpos]) if self.has_hinge else 0.0
@@ -224,11 +247,6 @@ class ButterflyMujoco:
         c, s = math.cos(th), math.sin(th)
         return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
 
-    def ball_in_plate_frame(self) -> tuple[Array, Array]:
-        """Ball centre and its velocity relative to the plates, in the plate frame, (2,) each."""
-        cx, cy, vx, vy = self._plate_frame_floats()
-        return np.array([cx, cy]), np.array([vx, vy])
-
     def get_state(self) -> Array:
         """(theta, phi, theta', phi') of the current MuJoCo state; phi is unwrapped."""
         cx, cy, vx, vy = self._plate_frame_floats()
@@ -263,13 +281,10 @@ class ButterflyMujoco:
     def set_state(self, state: ArrayLike) -> None:
         """Set MuJoCo's state from (theta, phi, theta', phi'), rolling without slip, in contact."""
         theta, phi, dtheta, dphi = (float(v) for v in np.asarray(state, dtype=float))
-        geo = self.geometry.evaluate(np.array(phi))
-        c, s = math.cos(theta), math.sin(theta)
-        rho, tau = geo.rho, geo.tau
-        ds = float(geo.ds)
-        # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
-        vpx = -dtheta * rho[1] + ds * dphi * tau[0]
-        vpy = dtheta * rho[0] + ds * dphi * tau[1]
+        pose = {
+            k: float(v[0])
+            for k, v in ball_pose_from_state(self.geometry, self.radius, [state]).items()
+        }
         d = self.data
         mujoco.mj_resetData(self.model, d)
         if self.has_hinge:
@@ -277,17 +292,13 @@ class ButterflyMujoco:
             d.qvel[self.hinge_dof] = dtheta
         elif theta != 0.0 or dtheta != 0.0:
             raise ValueError("state: the plates are locked at theta = 0 in this model")
-        d.qpos[self.ball_qpos : self.ball_qpos + 3] = [
-            c * rho[0] - s * rho[1],
-            s * rho[0] + c * rho[1],
-            0.0,
-        ]
+        d.qpos[self.ball_qpos : self.ball_qpos + 3] = [pose["x"], pose["y"], 0.0]
         d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7] = [1.0, 0.0, 0.0, 0.0]
-        d.qvel[self.ball_dof : self.ball_dof + 3] = [c * vpx - s * vpy, s * vpx + c * vpy, 0.0]
+        d.qvel[self.ball_dof : self.ball_dof + 3] = [pose["vx"], pose["vy"], 0.0]
         # Free-joint angular velocity is in the body frame (identity orientation here).
-        d.qvel[self.ball_dof + 3 : self.ball_dof + 6] = [0.0, 0.0, dtheta - ds * dphi / self.radius]
-        self._vartheta = float(geo.vartheta)
-        self._phi_turns = phi - math.atan2(float(rho[0]), float(rho[1]))
+        d.qvel[self.ball_dof + 3 : self.ball_dof + 6] = [0.0, 0.0, pose["spin"]]
+        self._vartheta = pose["vartheta"]
+        self._phi_turns = pose["turns"]
         self._last_phi = phi
         self.forward()
 
@@ -306,7 +317,7 @@ class ButterflyMujoco:
         n_out and the tangent tau at the ball; F_n > 0 in compression. This is what
         ``mj_contactForce`` returns (the force of geom1 on geom2 in the contact frame, whose
         rows are the normal and two tangents; with elliptic cones the efc forces are exactly
-        these components), read for all contacts at once from ``efc_force``, and sign-flipped
+        these components), read from ``efc_force`` in one pass over the contacts, and sign-flipped
         where the ball is geom1. The forces are those the last mj_step solved, i.e. of the state
         before that step.
         """

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from butterfly_mj.analytic_sim import simulate_generalized
 from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
-from butterfly_mj.mujoco_model import ButterflyMujoco, load_model
+from butterfly_mj.mujoco_model import ButterflyMujoco
 from butterfly_mj.params import RobotParams
 from butterfly_mj.planning import PeriodicOrbit, invariance_torque
 from butterfly_mj.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
@@ -233,11 +233,3 @@ def validate(params: RobotParams, orbit: PeriodicOrbit) -> tuple[dict[str, Any],
         "params": params.to_dict(),
     }
     return summary, rec
-
-
-def compile_check(params: RobotParams) -> int:
-    """Compile the scene and step it once; the number of MuJoCo warnings (0 expected)."""
-    sim = ButterflyMujoco(params, load_model(params))
-    sim.set_state([0.0, 0.0, 0.0, 0.0])
-    sim.step(0.0)
-    return sim.warnings()
