@@ -6,10 +6,10 @@ import time
 
 import numpy as np
 
-from butterfly_mj.batch import BatchRunner
-from butterfly_mj.mujoco_model import ButterflyMujoco, load_model
-from butterfly_mj.params import RobotParams
-from butterfly_mj.sim import EpisodeConfig, run_episode
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco.batch import BatchRunner
+from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.runtime import ButterflyMujoco, load_model
 from controllers.lqr import orbit_from_preset
 from controllers.synthesis import stabilize
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.common import median_seconds
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
 
 
 def run() -> list[tuple[str, str]]:

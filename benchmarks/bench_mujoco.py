@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from butterfly_mj.params import RobotParams
-from butterfly_mj.validate_mujoco import step_rate
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.studies.validate_mujoco import step_rate
 
 
 def run() -> list[tuple[str, str]]:

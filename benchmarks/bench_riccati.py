@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.params import RobotParams
 from controllers.lqr import TransverseLQR, orbit_from_preset
 from controllers.riccati_lmi import solve_lmi
 from controllers.riccati_reference import solve_periodic_riccati

@@ -1,8 +1,8 @@
 """butterfly-mj: the Butterfly Robot modelled, planned, stabilised and simulated.
 
-Topic modules: :mod:`~butterfly_mj.params` (Table 2.1), :mod:`~butterfly_mj.rim` and
-:mod:`~butterfly_mj.geometry` (the rim and the ball-centre curve), :mod:`~butterfly_mj.dynamics`
-(the models in generalized and excessive coordinates), :mod:`~butterfly_mj.verify` (the report's
+Topic modules: :mod:`~butterfly_mj.model.params` (Table 2.1), :mod:`~butterfly_mj.model.rim` and
+:mod:`~butterfly_mj.model.geometry` (the rim and the ball-centre curve), :mod:`~butterfly_mj.model.dynamics`
+(the models in generalized and excessive coordinates), :mod:`~butterfly_mj.studies.verify` (the report's
 Sec. 2.5 scenarios) and :mod:`~butterfly_mj.cli` (the ``butterfly-mj`` command).
 """
 

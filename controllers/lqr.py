@@ -10,7 +10,7 @@ vectorised flops, for one state or thousands at once.
 
 Example
 -------
->>> from butterfly_mj.params import RobotParams
+>>> from butterfly_mj.model.params import RobotParams
 >>> ctrl = design_transverse_lqr(RobotParams(), "surov2015")       # doctest: +SKIP
 >>> ctrl(np.zeros(4))                                               # doctest: +SKIP
 """
@@ -25,10 +25,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
-from butterfly_mj.planning import PeriodicOrbit, ReducedDynamics, plan_orbit
-from butterfly_mj.vhc import PRESETS, make_vhc
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.orbit import PeriodicOrbit, ReducedDynamics, plan_orbit
+from butterfly_mj.planning.vhc import PRESETS, make_vhc
 
 __all__ = ["TransverseLQR", "orbit_from_preset"]
 

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from butterfly_mj.planning import PeriodicOrbit
+from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
 from controllers.lqr import TransverseLQR

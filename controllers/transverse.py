@@ -28,8 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj.dynamics import GeneralizedModel
-from butterfly_mj.planning import PeriodicOrbit
+from butterfly_mj.model.dynamics import GeneralizedModel
+from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = ["TransverseModel"]
 

@@ -6,9 +6,9 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel  # noqa: E402
-from butterfly_mj.geometry import RimGeometry  # noqa: E402
-from butterfly_mj.params import RobotParams  # noqa: E402
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel  # noqa: E402
+from butterfly_mj.model.geometry import RimGeometry  # noqa: E402
+from butterfly_mj.model.params import RobotParams  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.camera import BallCamera, CameraInTheLoop
-from butterfly_mj.dynamics import GeneralizedModel
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.mujoco_model import ButterflyMujoco
-from butterfly_mj.sim import EpisodeConfig, run_episode
+from butterfly_mj.model.dynamics import GeneralizedModel
+from butterfly_mj.mujoco.camera import BallCamera, CameraInTheLoop
+from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from controllers.lqr import orbit_from_preset
 from controllers.synthesis import stabilize
 

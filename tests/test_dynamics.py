@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.analytic_sim import simulate_excessive, simulate_generalized
-from butterfly_mj.dynamics import ball_kinematics, contact_forces
+from butterfly_mj.model.analytic_sim import simulate_excessive, simulate_generalized
+from butterfly_mj.model.dynamics import ball_kinematics, contact_forces
 
 RNG = np.random.default_rng(42)
 STATES = np.column_stack(

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from butterfly_mj import rim
+from butterfly_mj.model import rim
 
 PHI = np.linspace(-3.0, 9.0, 397)
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from butterfly_mj.dynamics import GeneralizedModel
-from butterfly_mj.planning import invariance_torque
+from butterfly_mj.model.dynamics import GeneralizedModel
+from butterfly_mj.planning.orbit import invariance_torque
 from controllers.gramian import controllability_gramian
 from controllers.lqr import TransverseLQR, orbit_from_preset
 from controllers.synthesis import StabilizationError, stabilize

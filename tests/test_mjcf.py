@@ -5,9 +5,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from butterfly_mj import mjcf
-from butterfly_mj.mujoco_model import ButterflyMujoco, MujocoModelError, _compile, load_model
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco import mjcf
+from butterfly_mj.mujoco.runtime import ButterflyMujoco, MujocoModelError, _compile, load_model
 
 
 def test_checked_in_model_equals_generator_output(params, tmp_path):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.mujoco_model import ButterflyMujoco
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 
 @pytest.fixture(scope="module")

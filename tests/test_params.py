@@ -3,7 +3,12 @@ import math
 import pytest
 
 from butterfly_mj.cli import main
-from butterfly_mj.params import ParameterError, RobotParams, load_params, parse_param_overrides
+from butterfly_mj.model.params import (
+    ParameterError,
+    RobotParams,
+    load_params,
+    parse_param_overrides,
+)
 
 
 def test_effective_radius_is_derived_with_the_minus_sign(params):

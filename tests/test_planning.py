@@ -5,17 +5,17 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from butterfly_mj.cli import main
-from butterfly_mj.design import DesignSettings, design_orbit, evaluate_candidate
-from butterfly_mj.dynamics import GeneralizedModel
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.planning import (
+from butterfly_mj.model.dynamics import GeneralizedModel
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.planning.design import DesignSettings, design_orbit, evaluate_candidate
+from butterfly_mj.planning.orbit import (
     FeasibilityError,
     ReducedDynamics,
     invariance_torque,
     orbit_feasibility,
     plan_orbit,
 )
-from butterfly_mj.vhc import PRESETS, ReportFamily, Surov2015, make_vhc
+from butterfly_mj.planning.vhc import PRESETS, ReportFamily, Surov2015, make_vhc
 
 
 @pytest.fixture(scope="module")

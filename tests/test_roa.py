@@ -3,11 +3,11 @@ import json
 import numpy as np
 import pytest
 
-from butterfly_mj.batch import BatchRunner
 from butterfly_mj.cli import main
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.mujoco_model import load_model
-from butterfly_mj.roa import report_grid, sweep
+from butterfly_mj.mujoco.batch import BatchRunner
+from butterfly_mj.mujoco.runtime import load_model
+from butterfly_mj.studies.roa import report_grid, sweep
 from controllers.lqr import orbit_from_preset
 from controllers.synthesis import stabilize
 

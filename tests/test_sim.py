@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.mujoco_model import ButterflyMujoco
-from butterfly_mj.sim import EpisodeConfig, load_log, run_episode
+from butterfly_mj.mujoco.episode import EpisodeConfig, load_log, run_episode
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from controllers.lqr import orbit_from_preset
 from controllers.synthesis import stabilize
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.planning import ReducedDynamics, plan_orbit
-from butterfly_mj.vhc import PRESETS, Surov2015, make_vhc
+from butterfly_mj.planning.orbit import ReducedDynamics, plan_orbit
+from butterfly_mj.planning.vhc import PRESETS, Surov2015, make_vhc
 from controllers.floquet import floquet, monodromy
 from controllers.transverse import TransverseModel
 

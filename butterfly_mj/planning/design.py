@@ -23,16 +23,16 @@ import numpy as np
 from scipy.optimize import minimize
 from tqdm import tqdm
 
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
-from butterfly_mj.planning import (
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.orbit import (
     FeasibilityError,
     ReducedDynamics,
     ZeroDynamics,
     orbit_feasibility,
     plan_orbit,
 )
-from butterfly_mj.vhc import make_vhc
+from butterfly_mj.planning.vhc import make_vhc
 
 __all__ = ["DesignSettings", "Candidate", "evaluate_candidate", "design_orbit"]
 

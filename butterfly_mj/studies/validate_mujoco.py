@@ -30,12 +30,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from butterfly_mj.analytic_sim import simulate_generalized
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
-from butterfly_mj.mujoco_model import ButterflyMujoco
-from butterfly_mj.params import RobotParams
-from butterfly_mj.planning import PeriodicOrbit, invariance_torque
-from butterfly_mj.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
+from butterfly_mj.model.analytic_sim import simulate_generalized
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.planning.orbit import PeriodicOrbit, invariance_torque
+from butterfly_mj.studies.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
 
 __all__ = [
     "static_rest",

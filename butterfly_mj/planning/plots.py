@@ -8,9 +8,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from butterfly_mj.params import RobotParams  # noqa: E402
-from butterfly_mj.planning import PeriodicOrbit, ReducedDynamics  # noqa: E402
-from butterfly_mj.vhc import ReportFamily  # noqa: E402
+from butterfly_mj.model.params import RobotParams  # noqa: E402
+from butterfly_mj.planning.orbit import PeriodicOrbit, ReducedDynamics  # noqa: E402
+from butterfly_mj.planning.vhc import ReportFamily  # noqa: E402
 
 __all__ = ["alpha_scan", "plot_alpha_scan", "plot_phase_portrait", "plot_feasibility"]
 

@@ -3,8 +3,8 @@
 Both take a plate-torque law ``torque(t, state) -> u`` with the generalized state
 (theta, phi, theta', phi') and return a run object with the samples at ``t_eval``::
 
-    >>> from butterfly_mj.params import RobotParams
-    >>> from butterfly_mj.dynamics import GeneralizedModel
+    >>> from butterfly_mj.model.params import RobotParams
+    >>> from butterfly_mj.model.dynamics import GeneralizedModel
     >>> run = simulate_generalized(GeneralizedModel(RobotParams()), [0, 0.3, 0, 0], 0.1)
     >>> run.states.shape[1]
     4
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 
 __all__ = ["GeneralizedRun", "ExcessiveRun", "simulate_generalized", "simulate_excessive"]
 

@@ -6,7 +6,7 @@ plate's +y axis. The ball rides on the outside: its centre runs on the offset cu
 ``rho = r + R n_out`` where ``n_out = k x t`` is the outward unit normal (the report's ``n = t x k``
 points inward for this clockwise parametrisation, erratum 10).
 
-Everything here is closed form in vartheta, exact to rounding. :mod:`butterfly_mj.geometry` turns
+Everything here is closed form in vartheta, exact to rounding. :mod:`butterfly_mj.model.geometry` turns
 it into fast functions of the ball angle phi. All functions broadcast over ``vartheta`` (any
 shape ``S``); vector results have shape ``S + (2,)``.
 """

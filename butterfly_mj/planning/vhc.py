@@ -21,7 +21,7 @@ Families
 
 Presets (:data:`PRESETS`): ``report`` (a = 0.585, b = 0.105, phi0 = 0, phidot0 = 1.9, infeasible
 with the physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975) and ``designed``
-(the result of ``butterfly-mj design``, see :mod:`butterfly_mj.design`).
+(the result of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj.geometry import RimGeometry
+from butterfly_mj.model.geometry import RimGeometry
 
 __all__ = [
     "VHC",

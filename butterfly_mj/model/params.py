@@ -2,7 +2,7 @@
 
 One immutable, validated object holds everything the models need::
 
-    >>> from butterfly_mj.params import RobotParams
+    >>> from butterfly_mj.model.params import RobotParams
     >>> p = RobotParams()                      # the report's values
     >>> round(p.effective_radius * 1e3, 3)     # sqrt(R_b^2 - (d/2)^2), in mm
     10.847
@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from butterfly_mj import rim
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.model import rim
 
 __all__ = ["ParameterError", "RobotParams", "load_params", "parse_param_overrides"]
 

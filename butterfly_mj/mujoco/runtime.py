@@ -13,7 +13,7 @@
 
 Example
 -------
->>> from butterfly_mj.params import RobotParams
+>>> from butterfly_mj.model.params import RobotParams
 >>> sim = ButterflyMujoco.from_params(RobotParams())               # doctest: +SKIP
 >>> sim.set_state([0.0, 0.0, 0.0, 0.0]); sim.step(0.0)             # doctest: +SKIP
 """
@@ -28,10 +28,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj import mjcf
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco import mjcf
 
 __all__ = ["ButterflyMujoco", "MujocoModelError", "load_model", "ball_pose_from_state"]
 

@@ -20,7 +20,12 @@ import numpy as np
 from butterfly_mj import __version__
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import save_figure, write_json
-from butterfly_mj.params import SETTABLE_NAMES, RobotParams, load_params, parse_param_overrides
+from butterfly_mj.model.params import (
+    SETTABLE_NAMES,
+    RobotParams,
+    load_params,
+    parse_param_overrides,
+)
 
 __all__ = ["main", "build_parser"]
 
@@ -67,7 +72,7 @@ def _emit(args: argparse.Namespace, title: str, summary: dict[str, Any]) -> None
 
 # --------------------------------------------------------------------------- verify
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from butterfly_mj import verify
+    from butterfly_mj.studies import verify
 
     params = _params_from_args(args)
     if not args.duration > 0:
@@ -89,9 +94,9 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- plan / design
 def _orbit_from_args(args: argparse.Namespace, params: RobotParams):
     """(reduced dynamics, phi0, phidot0, description) for --vhc and its overrides."""
-    from butterfly_mj.geometry import RimGeometry
-    from butterfly_mj.planning import ReducedDynamics
-    from butterfly_mj.vhc import PRESETS, make_vhc
+    from butterfly_mj.model.geometry import RimGeometry
+    from butterfly_mj.planning.orbit import ReducedDynamics
+    from butterfly_mj.planning.vhc import PRESETS, make_vhc
 
     if args.vhc == "family":
         if args.a is None or args.phidot0 is None:
@@ -129,7 +134,7 @@ def _add_vhc_options(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from butterfly_mj.planning import FeasibilityError, orbit_feasibility, plan_orbit
+    from butterfly_mj.planning.orbit import FeasibilityError, orbit_feasibility, plan_orbit
 
     params = _params_from_args(args)
     reduced, phi0, phidot0, vhc_desc = _orbit_from_args(args, params)
@@ -160,7 +165,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     }
     _emit(args, f"plan --vhc {args.vhc}", summary)
     if args.plot:
-        from butterfly_mj import planning_plots as pp
+        from butterfly_mj.planning.orbit import plots as pp
 
         out = Path(args.plot)
         mark = (
@@ -180,7 +185,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from butterfly_mj.design import DesignSettings, design_orbit
+    from butterfly_mj.planning.design import DesignSettings, design_orbit
 
     params = _params_from_args(args)
     try:
@@ -249,7 +254,7 @@ def _add_control_options(p: argparse.ArgumentParser, *, q_default: str = "1,1,1"
 
 
 def _stabilization_from_args(args: argparse.Namespace, params: RobotParams):
-    from butterfly_mj.planning import FeasibilityError, plan_orbit
+    from butterfly_mj.planning.orbit import FeasibilityError, plan_orbit
     from controllers.synthesis import StabilizationError, stabilize
 
     reduced, phi0, phidot0, vhc_desc = _orbit_from_args(args, params)
@@ -307,8 +312,8 @@ def _cmd_stabilize(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from butterfly_mj.analytic_sim import simulate_excessive
-    from butterfly_mj.dynamics import ExcessiveModel
+    from butterfly_mj.model.analytic_sim import simulate_excessive
+    from butterfly_mj.model.dynamics import ExcessiveModel
 
     params = _params_from_args(args)
     if not (np.isfinite(args.duration) and args.duration > 0):
@@ -358,8 +363,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- MuJoCo model
 def _cmd_mjcf(args: argparse.Namespace) -> int:
-    from butterfly_mj import mjcf
-    from butterfly_mj.mujoco_model import load_model
+    from butterfly_mj.mujoco import mjcf
+    from butterfly_mj.mujoco.runtime import load_model
 
     params = _params_from_args(args)
     out = Path(args.out) if args.out else mjcf.DEFAULT_MODEL_DIR
@@ -375,7 +380,7 @@ def _cmd_mjcf(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate_mujoco(args: argparse.Namespace) -> int:
-    from butterfly_mj.validate_mujoco import validate
+    from butterfly_mj.studies.validate_mujoco import validate
     from controllers.lqr import orbit_from_preset
 
     params = _params_from_args(args)
@@ -436,8 +441,8 @@ def _add_episode_options(p: argparse.ArgumentParser) -> None:
 
 
 def _episode_setup(args: argparse.Namespace):
-    from butterfly_mj.mujoco_model import ButterflyMujoco
-    from butterfly_mj.sim import EpisodeConfig
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
     params = _params_from_args(args)
     orbit, result, vhc_desc = _stabilization_from_args(args, params)
@@ -476,7 +481,7 @@ def _parse_size(text: str) -> tuple[int, int]:
 def _cmd_episode(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from butterfly_mj.sim import run_episode
+    from butterfly_mj.mujoco.episode import run_episode
 
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise UserInputError(f"--duration: must be positive, got {args.duration}")
@@ -486,7 +491,7 @@ def _cmd_episode(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, desc="episode", unit="step", disable=args.no_progress)
     video = None
     if args.video:
-        from butterfly_mj.video import EpisodeVideo
+        from butterfly_mj.mujoco.video import EpisodeVideo
 
         phi = np.linspace(0, 2 * np.pi, 400)
         video = EpisodeVideo(
@@ -501,8 +506,8 @@ def _cmd_episode(args: argparse.Namespace) -> int:
         )
     sensor = ctrl
     if args.sensor == "camera":
-        from butterfly_mj.camera import BallCamera, CameraInTheLoop
-        from butterfly_mj.dynamics import GeneralizedModel
+        from butterfly_mj.model.dynamics import GeneralizedModel
+        from butterfly_mj.mujoco.camera import BallCamera, CameraInTheLoop
 
         width, height = _parse_size(args.camera_size)
         model = GeneralizedModel(params)
@@ -561,7 +566,7 @@ def _cmd_episode(args: argparse.Namespace) -> int:
 
 
 def _cmd_crossval(args: argparse.Namespace) -> int:
-    from butterfly_mj.crossval import cross_validate, plot_crossval
+    from butterfly_mj.studies.crossval import cross_validate, plot_crossval
 
     params, orbit, ctrl, sim, config, meta = _episode_setup(args)
     if not args.periods >= 5 and not args.allow_short:
@@ -582,10 +587,10 @@ def _cmd_crossval(args: argparse.Namespace) -> int:
 def _cmd_roa(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from butterfly_mj.batch import BatchRunner
     from butterfly_mj.io import save_npz
-    from butterfly_mj.mujoco_model import load_model
-    from butterfly_mj.roa import plot_roa, report_grid, sweep
+    from butterfly_mj.mujoco.batch import BatchRunner
+    from butterfly_mj.mujoco.runtime import load_model
+    from butterfly_mj.studies.roa import plot_roa, report_grid, sweep
 
     if not (np.isfinite(args.duration) and args.duration > 1.0):
         raise UserInputError(

@@ -19,9 +19,9 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.mujoco_model import ball_pose_from_state
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco.runtime import ball_pose_from_state
 
 __all__ = ["BatchRunner"]
 
@@ -36,7 +36,7 @@ class BatchRunner:
     ----------
     params : RobotParams
     model : mujoco.MjModel
-        The tangent-box model (:func:`butterfly_mj.mujoco_model.load_model`).
+        The tangent-box model (:func:`butterfly_mj.mujoco.runtime.load_model`).
     nsim : int
     nthread : int
         MuJoCo threads (0: all CPUs).

@@ -11,7 +11,7 @@ ball centre rho (the ideal curve of Sec. 2.1). This module gives, for any phi (a
 * the scalar products x1 ... x11 of eq. 2.17.
 
 How it is computed: every quantity is closed form in the rim angle vartheta
-(:mod:`butterfly_mj.rim`); a Newton solve maps phi -> vartheta exactly on a fine uniform phi grid,
+(:mod:`butterfly_mj.model.rim`); a Newton solve maps phi -> vartheta exactly on a fine uniform phi grid,
 and a periodic cubic spline (``scipy.interpolate.CubicSpline``) interpolates each quantity
 separately, so no derivative is taken of an interpolant (derivatives of interpolants amplify the
 grid's rounding noise). :meth:`RimGeometry.exact` evaluates the closed form at any phi and is the
@@ -19,8 +19,8 @@ reference the spline is tested against (relative error about 1e-12 on the defaul
 
 Example
 -------
->>> from butterfly_mj.params import RobotParams
-from butterfly_mj.quadrature import cumulative_integral
+>>> from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.quadrature import cumulative_integral
 >>> geom = RimGeometry.from_params(RobotParams())
 >>> at = geom.evaluate([0.0, 0.5])
 >>> at.rho.shape, at.x1.shape
@@ -36,9 +36,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
-from butterfly_mj import rim
-from butterfly_mj.params import RobotParams
-from butterfly_mj.quadrature import cumulative_integral
+from butterfly_mj.model import rim
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.quadrature import cumulative_integral
 
 __all__ = ["RimGeometry", "GeometryAt"]
 

@@ -22,9 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ellipk
 
-from butterfly_mj.analytic_sim import ExcessiveRun, simulate_excessive
-from butterfly_mj.dynamics import ExcessiveModel
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model.analytic_sim import ExcessiveRun, simulate_excessive
+from butterfly_mj.model.dynamics import ExcessiveModel
+from butterfly_mj.model.params import RobotParams
 
 __all__ = ["INITIAL_STATE", "fixed_ball", "fixed_plates", "pendulum_period_closed_form", "plot_run"]
 

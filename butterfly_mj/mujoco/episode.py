@@ -34,10 +34,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj.dynamics import ExcessiveModel, contact_forces
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import save_npz, to_jsonable, write_json
-from butterfly_mj.mujoco_model import ButterflyMujoco
+from butterfly_mj.model.dynamics import ExcessiveModel, contact_forces
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 __all__ = ["Controller", "EpisodeConfig", "EpisodeLog", "run_episode", "load_log"]
 

@@ -7,7 +7,7 @@ constrained excessive-coordinate model evaluated on the same MuJoCo states and t
 runs the analytic closed loop (the constrained model under the same controller) from the same
 state for one period and compares phi.
 
-The controller is any callable of :mod:`butterfly_mj.sim`'s protocol; this module does not import
+The controller is any callable of :mod:`butterfly_mj.mujoco.episode`'s protocol; this module does not import
 :mod:`controllers`.
 """
 
@@ -19,11 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 
-from butterfly_mj.analytic_sim import simulate_excessive
-from butterfly_mj.dynamics import ExcessiveModel
-from butterfly_mj.mujoco_model import ButterflyMujoco
-from butterfly_mj.planning import PeriodicOrbit
-from butterfly_mj.sim import EpisodeConfig, EpisodeLog, run_episode
+from butterfly_mj.model.analytic_sim import simulate_excessive
+from butterfly_mj.model.dynamics import ExcessiveModel
+from butterfly_mj.mujoco.episode import EpisodeConfig, EpisodeLog, run_episode
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = ["cross_validate", "moving_mean", "plot_crossval"]
 

@@ -26,9 +26,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj import rim
-from butterfly_mj.geometry import GeometryAt, RimGeometry
-from butterfly_mj.params import RobotParams
+from butterfly_mj.model import rim
+from butterfly_mj.model.geometry import GeometryAt, RimGeometry
+from butterfly_mj.model.params import RobotParams
 
 __all__ = ["GeneralizedModel", "ExcessiveModel", "contact_forces", "ball_kinematics"]
 

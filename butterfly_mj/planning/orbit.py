@@ -35,12 +35,12 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
-from butterfly_mj.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.geometry import RimGeometry
-from butterfly_mj.params import RobotParams
-from butterfly_mj.quadrature import cumulative_integral
-from butterfly_mj.vhc import VHC
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.quadrature import cumulative_integral
+from butterfly_mj.planning.vhc import VHC
 
 __all__ = [
     "FeasibilityError",

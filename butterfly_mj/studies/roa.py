@@ -7,7 +7,7 @@ counts as *attracted* when the ball never lost contact for more than 20 ms, the 
 finite, and the transverse coordinates over the last second stayed below ``tol``.
 
 The initial states are generalized states with the ball in contact and rolling
-(:meth:`butterfly_mj.batch.BatchRunner.set_states`); a state whose ball must leave the plates at
+(:meth:`butterfly_mj.mujoco.batch.BatchRunner.set_states`); a state whose ball must leave the plates at
 once simply fails.
 """
 
@@ -19,8 +19,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from butterfly_mj.batch import BatchRunner
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.mujoco.batch import BatchRunner
 
 __all__ = ["ROAResult", "report_grid", "sweep", "plot_roa"]
 
