@@ -3,8 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# One BLAS thread: the tests and benchmarks measure our code, not the thread pool.
+export OMP_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test test-all bench lint clean
+.PHONY: demo test test-slow test-all bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,12 +20,17 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check butterfly_mj controllers tests benchmarks
+	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks
 
+# The fast suite (and the doctests), under 10 minutes on 2 cores.
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
-test-all: $(STAMP) lint
-	$(BIN)/python -m pytest -q -m ''
+# The long physics checks only (validate-mujoco, crossval, ROA, the design search, ...).
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
+
+test-all: test test-slow
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -9,8 +9,9 @@ import numpy as np
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
-from butterfly_mj.mujoco.runtime import ButterflyMujoco, load_model
-from controllers.lqr import orbit_from_preset
+from butterfly_mj.mujoco.files import load_model
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.planning.presets import orbit_from_preset
 from controllers.synthesis import stabilize
 
 

@@ -7,7 +7,8 @@ import time
 import numpy as np
 
 from butterfly_mj.model.params import RobotParams
-from controllers.lqr import TransverseLQR, orbit_from_preset
+from butterfly_mj.planning.presets import orbit_from_preset
+from controllers.lqr import TransverseLQR
 from controllers.riccati_lmi import solve_lmi
 from controllers.riccati_reference import solve_periodic_riccati
 from controllers.synthesis import stabilize

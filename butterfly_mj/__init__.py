@@ -1,9 +1,13 @@
-"""butterfly-mj: the Butterfly Robot modelled, planned, stabilised and simulated.
+"""butterfly-mj: the Butterfly Robot modelled, planned, stabilised and simulated, and validated in
+MuJoCo.
 
-Topic modules: :mod:`~butterfly_mj.model.params` (Table 2.1), :mod:`~butterfly_mj.model.rim` and
-:mod:`~butterfly_mj.model.geometry` (the rim and the ball-centre curve), :mod:`~butterfly_mj.model.dynamics`
-(the models in generalized and excessive coordinates), :mod:`~butterfly_mj.studies.verify` (the report's
-Sec. 2.5 scenarios) and :mod:`~butterfly_mj.cli` (the ``butterfly-mj`` command).
+Subpackages, from the ground up (each imports only those above it in this list):
+
+* :mod:`butterfly_mj.model` - parameters, the rim, geometry, the analytic models and simulators;
+* :mod:`butterfly_mj.planning` - virtual holonomic constraints, orbits, feasibility, design;
+* :mod:`butterfly_mj.mujoco` - the MJCF model, the contact core, episodes and sweeps, camera;
+* :mod:`butterfly_mj.studies` - verification, validation, cross-validation, regions of attraction;
+* :mod:`butterfly_mj.cli` - the ``butterfly-mj`` command (the only importer of :mod:`controllers`).
 """
 
 import os as _os
@@ -13,4 +17,4 @@ import os as _os
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = "egl"
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

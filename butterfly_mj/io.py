@@ -1,22 +1,45 @@
-"""Atomic result files: write to a temporary file beside the target, then rename.
+"""Result files: atomic writes, and a set of outputs that appear together or not at all.
 
-A crash therefore leaves either the old file or the new one, never a torn one.
+A single file is written to a temporary file beside the target, then renamed, so a crash leaves
+either the old file or the new one, never a torn one. :class:`Outputs` extends that to every file
+of one command: each is staged to its temporary file as soon as it is ready (so a failing plot
+fails before anything is published) and all are renamed into place by :meth:`Outputs.commit`; if
+the command fails or is interrupted first, the temporary files are removed and no output appears.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_json", "save_figure", "save_npz", "to_jsonable"]
+__all__ = [
+    "Report",
+    "atomic_path",
+    "write_json",
+    "save_figure",
+    "save_npz",
+    "to_jsonable",
+    "Outputs",
+]
+
+
+def _temporary_beside(path: Path, suffix: str) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp_path = Path(tmp)
+    tmp_path.chmod(0o666 & ~umask)  # mkstemp creates 0600; results are meant to be shared
+    return tmp_path
 
 
 @contextlib.contextmanager
@@ -24,14 +47,7 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto ``path`` on success."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent
-    )
-    os.close(fd)
-    tmp_path = Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp_path.chmod(0o666 & ~umask)  # mkstemp creates 0600; results are meant to be shared
+    tmp_path = _temporary_beside(path, suffix or path.suffix)
     try:
         yield tmp_path
         os.replace(tmp_path, path)
@@ -41,7 +57,10 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
 
 
 def to_jsonable(value: Any) -> Any:
-    """Convert numpy scalars/arrays (recursively) to plain JSON types; NaN/inf become None."""
+    """Convert numpy scalars/arrays and dataclasses (recursively) to plain JSON types; NaN/inf
+    become None."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return to_jsonable(dataclasses.asdict(value))
     if isinstance(value, dict):
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -55,23 +74,123 @@ def to_jsonable(value: Any) -> Any:
     if isinstance(value, (float, np.floating)):
         value = float(value)
         return value if math.isfinite(value) else None
+    if isinstance(value, np.str_):
+        return str(value)
     return value
+
+
+def _json_text(data: dict[str, Any]) -> str:
+    return json.dumps(to_jsonable(data), indent=2) + "\n"
 
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as indented JSON, atomically."""
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
+        tmp.write_text(_json_text(data))
+
+
+def _write_figure(fig: Any, tmp: Path, fmt: str, **kwargs: Any) -> None:
+    import matplotlib.pyplot as plt
+
+    try:
+        fig.savefig(tmp, format=fmt, **kwargs)
+    finally:
+        plt.close(fig)  # figures are made for one file; keeping them open leaks memory
 
 
 def save_figure(fig: Any, path: str | Path, **kwargs: Any) -> None:
-    """Save a matplotlib figure atomically (the format follows the file suffix)."""
+    """Save a matplotlib figure atomically (the format follows the file suffix) and close it."""
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **kwargs)
+        _write_figure(fig, tmp, path.suffix.lstrip(".") or "png", **kwargs)
 
 
 def save_npz(path: str | Path, **arrays: Any) -> None:
     """Save arrays to a compressed ``.npz`` atomically."""
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(tmp, **arrays)
+
+
+class Outputs:
+    """The files of one command, published together by :meth:`commit` (see the module
+    docstring). Use as a context manager: leaving it with an exception discards the staged
+    files.
+
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> with Outputs() as out:
+    ...     _ = out.json(folder / "a.json", {"x": 1})
+    ...     print((folder / "a.json").exists())   # staged, not yet published
+    ...     _ = out.commit()
+    False
+    >>> (folder / "a.json").read_text().strip().splitlines()[1]
+    '  "x": 1'
+    """
+
+    def __init__(self) -> None:
+        self._staged: list[tuple[Path, Path]] = []
+
+    def stage(self, path: str | Path, write: Callable[[Path], None], suffix: str = "") -> Path:
+        """Write the file of ``path`` with ``write(temporary_path)`` now; publish it at commit."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _temporary_beside(path, suffix or path.suffix)
+        self._staged.append((tmp, path))
+        write(tmp)
+        return path
+
+    def json(self, path: str | Path, data: dict[str, Any]) -> Path:
+        return self.stage(path, lambda tmp: tmp.write_text(_json_text(data)))
+
+    def figure(self, path: str | Path, fig: Any, **kwargs: Any) -> Path:
+        fmt = Path(path).suffix.lstrip(".") or "png"
+        return self.stage(path, lambda tmp: _write_figure(fig, tmp, fmt, **kwargs))
+
+    def npz(self, path: str | Path, **arrays: Any) -> Path:
+        return self.stage(path, lambda tmp: np.savez_compressed(tmp, **arrays), ".npz")
+
+    def reserve(self, path: str | Path) -> Path:
+        """A temporary file beside ``path`` for the caller to write (e.g. a video while it is
+        rendered); it is published as ``path`` at commit."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _temporary_beside(path, path.suffix)
+        self._staged.append((tmp, path))
+        return tmp
+
+    @property
+    def paths(self) -> list[Path]:
+        return [path for _, path in self._staged]
+
+    def commit(self) -> list[Path]:
+        """Rename every staged file into place; returns the published paths."""
+        published = []
+        for tmp, path in self._staged:
+            os.replace(tmp, path)
+            published.append(path)
+        self._staged = []
+        return published
+
+    def discard(self) -> None:
+        for tmp, _ in self._staged:
+            tmp.unlink(missing_ok=True)
+        self._staged = []
+
+    def __enter__(self) -> Outputs:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.discard()
+
+
+@dataclasses.dataclass
+class Report:
+    """What a study returns for a command to publish: a title, the JSON summary, figures made on
+    demand (name -> function returning a matplotlib figure, so nothing is drawn unless asked) and
+    an optional log writer ``log(outputs, stem)``.
+    """
+
+    title: str
+    summary: dict[str, Any]
+    figures: dict[str, Callable[[], Any]] = dataclasses.field(default_factory=dict)
+    log: Callable[[Outputs, Path], None] | None = None

@@ -5,64 +5,47 @@ partial feedback linearisation u = (v - P1) / K1. On the orbit (x_perp = 0) this
 torque that keeps the VHC invariant (eq. 3.8); off the orbit it adds the transverse feedback.
 
 Hot path: :meth:`TransverseLQR.__call__` evaluates one vector-valued periodic spline in phi (the
-VHC, the orbit's phi'*, the gains and the geometry products the model needs) and then a few dozen
-vectorised flops, for one state or thousands at once.
+VHC, the orbit's phi'*, the gains and the geometry products the model needs) and then the
+generalized model's accelerations through :func:`~butterfly_mj.model.dynamics.drift_and_input`
+(the model's own implementation), for one state in Python floats or thousands at once in numpy.
 
 Example
 -------
+>>> import numpy as np
 >>> from butterfly_mj.model.params import RobotParams
->>> ctrl = design_transverse_lqr(RobotParams(), "surov2015")       # doctest: +SKIP
->>> ctrl(np.zeros(4))                                               # doctest: +SKIP
+>>> from butterfly_mj.planning.presets import orbit_from_preset
+>>> from controllers.synthesis import stabilize
+>>> ctrl = stabilize(orbit_from_preset(RobotParams(), "designed")).controller
+>>> u = ctrl(np.zeros(4))        # the plate torque at rest [N m]
+>>> abs(u) < 0.1
+True
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
-from butterfly_mj.model.geometry import RimGeometry
-from butterfly_mj.model.params import RobotParams
-from butterfly_mj.planning.orbit import PeriodicOrbit, ReducedDynamics, plan_orbit
-from butterfly_mj.planning.vhc import PRESETS, make_vhc
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.dynamics import InertiaConstants, drift_and_input, geometry_columns
+from butterfly_mj.model.xp import SCALAR, VECTOR
+from butterfly_mj.planning.orbit import PeriodicOrbit
 
-__all__ = ["TransverseLQR", "orbit_from_preset"]
+__all__ = ["TransverseLQR", "TABLE_COLUMNS"]
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
 
-_FIELDS = (
-    "Theta",
-    "dTheta",
-    "ddTheta",
-    "phidot",
-    "k_y",
-    "k_dy",
-    "k_z",
-    "ds",
-    "dds",
-    "x1",
-    "x3",
-    "x5",
-    "x10",
-    "rho_x",
-    "rho_y",
-    "tau_x",
-    "tau_y",
-)
-_I = {name: i for i, name in enumerate(_FIELDS)}
-
-
-def orbit_from_preset(params: RobotParams, name: str) -> PeriodicOrbit:
-    """Plan the orbit of a named VHC preset (``report``, ``surov2015``, ``designed``)."""
-    preset = PRESETS[name]
-    geometry = RimGeometry.from_params(params)
-    vhc = make_vhc(preset.family, preset.a, preset.b, geometry)
-    return plan_orbit(ReducedDynamics(params, vhc, geometry), preset.phi0, preset.phidot0)
+#: Columns of the lookup table in phi: the VHC, the orbit's speed, the gains, then the geometry
+#: tuple of :func:`~butterfly_mj.model.dynamics.drift_and_input`.
+TABLE_COLUMNS = (
+    "Theta_minus_phi", "dTheta", "ddTheta", "phidot", "k_y", "k_dy", "k_z",
+    "ds", "dds", "x1", "x3", "x5", "x10", "rho_x", "rho_y", "tau_x", "tau_y",
+)  # fmt: skip
 
 
 @dataclasses.dataclass
@@ -80,6 +63,11 @@ class TransverseLQR:
         Symmetric saturation of the plate torque [N m].
     source : dict
         How the gains were obtained (solver, weights), for logs.
+    hold_period : float or None
+        For a digital loop that holds the torque for this period [s]: the law is evaluated at
+        the state predicted half a period ahead, the middle of the interval the torque acts on
+        (a zero-order hold acts like a delay of half its period; uncompensated, it leaves a
+        transverse residual proportional to the period). None: the law at the current state.
     """
 
     orbit: PeriodicOrbit
@@ -87,17 +75,13 @@ class TransverseLQR:
     gains: Array
     torque_limit: float | None = None
     source: dict[str, Any] = dataclasses.field(default_factory=dict)
+    hold_period: float | None = None
 
     def __post_init__(self) -> None:
         if self.torque_limit is not None and not self.torque_limit > 0:
-            raise ValueError(f"torque_limit: must be positive, got {self.torque_limit!r}")
+            raise UserInputError(f"torque_limit: must be positive, got {self.torque_limit!r}")
         orbit = self.orbit
-        p = orbit.reduced.params
-        R = p.effective_radius
-        self._m, self._mg = p.m, p.m * p.g
-        self._i0 = p.J_p + p.J_b
-        self._jb_r = p.J_b / R
-        self._m_eff = p.m + p.J_b / R**2
+        self._constants = InertiaConstants.of(orbit.reduced.params)
         n = 4096
         phi = orbit.phi0 + np.linspace(0.0, TWO_PI, n + 1)
         th, d1, d2 = orbit.vhc.evaluate(phi)
@@ -109,30 +93,14 @@ class TransverseLQR:
             np.append(rel, rel[0] + TWO_PI), np.vstack([gains, gains[:1]]), bc_type="periodic"
         )
         k = gain_spline(phi - orbit.phi0)
-        cols = {
-            "Theta": th - phi,
-            "dTheta": d1,
-            "ddTheta": d2,
-            "phidot": orbit.phidot(phi),
-            "k_y": k[:, 0],
-            "k_dy": k[:, 1],
-            "k_z": k[:, 2],
-            "ds": geo.ds,
-            "dds": geo.dds,
-            "x1": geo.x1,
-            "x3": geo.x3,
-            "x5": geo.x5,
-            "x10": geo.x10,
-            "rho_x": geo.rho[:, 0],
-            "rho_y": geo.rho[:, 1],
-            "tau_x": geo.tau[:, 0],
-            "tau_y": geo.tau[:, 1],
-        }
-        table = np.column_stack([cols[f] for f in _FIELDS])
+        table = np.column_stack(
+            [th - phi, d1, d2, orbit.phidot(phi), k[:, 0], k[:, 1], k[:, 2]]
+            + list(geometry_columns(geo))
+        )
         table[-1] = table[0]
         self._table = CubicSpline(phi - orbit.phi0, table, bc_type="periodic")
         # Scalar fast path: the spline's piecewise-cubic coefficients on the uniform grid, so that
-        # one state costs one row lookup and Python float arithmetic (see _call_scalar).
+        # one state costs one row lookup and Python float arithmetic (torque_from_floats).
         self._coef = np.ascontiguousarray(np.moveaxis(self._table.c, 0, 1))  # (n, 4, fields)
         self._h = TWO_PI / n
         self._n = n
@@ -148,47 +116,57 @@ class TransverseLQR:
 
     @staticmethod
     def _transverse(x: Array, t: Array) -> Array:
-        theta_ref = t[..., _I["Theta"]] + x[..., 1]
         return np.stack(
             [
-                x[..., 0] - theta_ref,
-                x[..., 2] - t[..., _I["dTheta"]] * x[..., 3],
-                x[..., 3] - t[..., _I["phidot"]],
+                x[..., 0] - t[..., 0] - x[..., 1],
+                x[..., 2] - t[..., 1] * x[..., 3],
+                x[..., 3] - t[..., 3],
             ],
             axis=-1,
         )
 
-    def _call_scalar(self, theta: float, phi: float, dtheta: float, dphi: float) -> float:
-        """One state, in Python floats: the per-step hot path of a single simulation, where
-        numpy's per-call overhead would cost more than the arithmetic (same formulas as
-        :meth:`__call__`)."""
+    def gains_at(self, phi: ArrayLike) -> Array:
+        """K(phi) = (k_y, k_dy, k_z) as tabulated, shape ``S + (3,)``."""
+        return self._lookup(np.asarray(phi, dtype=float))[..., 4:7]
+
+    def _law(self, row: Any, theta: Any, phi: Any, dtheta: Any, dphi: Any, xp) -> tuple:
+        """The control law u = (v - P1) / K1 with v = K x_perp, for one table row of floats or
+        the columns of many (:data:`TABLE_COLUMNS`); also the accelerations it causes."""
+        th_off, d1, d2, v_star, k_y, k_dy, k_z, *geo = row
+        a_th, a_ph, b_th, b_ph = drift_and_input(self._constants, geo, theta, dtheta, dphi, xp)
+        P1 = a_th - d2 * dphi * dphi - d1 * a_ph
+        K1 = b_th - d1 * b_ph
+        v = k_y * (theta - th_off - phi) + k_dy * (dtheta - d1 * dphi) + k_z * (dphi - v_star)
+        u = (v - P1) / K1
+        return u, a_th + b_th * u, a_ph + b_ph * u
+
+    def _row(self, phi: float) -> list[float]:
+        """The table row at one phi (the piecewise cubic of the uniform grid, in floats)."""
         x = (phi - self.orbit.phi0) % TWO_PI
         i = min(int(x / self._h), self._n - 1)
         t = x - i * self._h
         c = self._coef[i]
-        (th_off, d1, d2, v_star, k_y, k_dy, k_z, ds, dds, x1, x3, x5, x10, rx, ry, tx, ty) = (
-            ((c[0] * t + c[1]) * t + c[2]) * t + c[3]
-        ).tolist()
-        m = self._m
-        coupling = m * x1 - self._jb_r
-        m11 = self._i0 + m * x10
-        m12 = ds * coupling
-        m22 = self._m_eff * ds * ds
-        d11 = 2 * m * ds * x5
-        d12 = dds * coupling + m * ds * ds * x3
-        d22 = 2 * self._m_eff * ds * dds
-        cs, sn = math.cos(theta), math.sin(theta)
-        r1 = -(d11 * dtheta * dphi + d12 * dphi * dphi) - self._mg * (cs * rx - sn * ry)
-        r2 = -(-0.5 * d11 * dtheta * dtheta + 0.5 * d22 * dphi * dphi) - self._mg * ds * (
-            sn * tx + cs * ty
+        return (((c[0] * t + c[1]) * t + c[2]) * t + c[3]).tolist()
+
+    def _midpoint(self, theta, phi, dtheta, dphi, a_th, a_ph) -> tuple:
+        """The state half a hold period ahead (second order in the hold period)."""
+        hh = 0.5 * self.hold_period
+        q = 0.5 * hh * hh
+        return (
+            theta + hh * dtheta + q * a_th,
+            phi + hh * dphi + q * a_ph,
+            dtheta + hh * a_th,
+            dphi + hh * a_ph,
         )
-        det = m11 * m22 - m12 * m12
-        a_theta = (m22 * r1 - m12 * r2) / det
-        a_phi = (m11 * r2 - m12 * r1) / det
-        P1 = a_theta - d2 * dphi * dphi - d1 * a_phi
-        K1 = (m22 + d1 * m12) / det
-        v = k_y * (theta - th_off - phi) + k_dy * (dtheta - d1 * dphi) + k_z * (dphi - v_star)
-        u = (v - P1) / K1
+
+    def torque_from_floats(self, theta: float, phi: float, dtheta: float, dphi: float) -> float:
+        """Plate torque for one state given as floats [N m]: the per-step hot path of a single
+        simulation (one table row, then :meth:`_law` on floats, where numpy's per-call overhead
+        would cost more than the arithmetic)."""
+        u, a_th, a_ph = self._law(self._row(phi), theta, phi, dtheta, dphi, SCALAR)
+        if self.hold_period is not None:
+            mid = self._midpoint(theta, phi, dtheta, dphi, a_th, a_ph)
+            u = self._law(self._row(mid[1]), *mid, SCALAR)[0]
         if self.torque_limit is not None:
             u = min(max(u, -self.torque_limit), self.torque_limit)
         return u
@@ -198,36 +176,12 @@ class TransverseLQR:
         a single state."""
         x = np.asarray(state, dtype=float)
         if x.shape == (4,):
-            return self._call_scalar(*x.tolist())
-        theta, phi, dtheta, dphi = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-        t = self._lookup(phi)
-        col = lambda name: t[..., _I[name]]  # noqa: E731
-        m = self._m
-        ds, dds = col("ds"), col("dds")
-        coupling = m * col("x1") - self._jb_r
-        m11 = self._i0 + m * col("x10")
-        m12 = ds * coupling
-        m22 = self._m_eff * ds * ds
-        d11 = 2 * m * ds * col("x5")
-        d12 = dds * coupling + m * ds * ds * col("x3")
-        d22 = 2 * self._m_eff * ds * dds
-        c, s = np.cos(theta), np.sin(theta)
-        r1 = -(d11 * dtheta * dphi + d12 * dphi**2) - self._mg * (
-            c * col("rho_x") - s * col("rho_y")
-        )
-        r2 = -(-0.5 * d11 * dtheta**2 + 0.5 * d22 * dphi**2) - self._mg * ds * (
-            s * col("tau_x") + c * col("tau_y")
-        )
-        det = m11 * m22 - m12 * m12
-        a_theta = (m22 * r1 - m12 * r2) / det
-        a_phi = (m11 * r2 - m12 * r1) / det
-        b_theta, b_phi = m22 / det, -m12 / det
-        d1 = col("dTheta")
-        P1 = a_theta - col("ddTheta") * dphi**2 - d1 * a_phi
-        K1 = b_theta - d1 * b_phi
-        xp = self._transverse(x, t)
-        v = col("k_y") * xp[..., 0] + col("k_dy") * xp[..., 1] + col("k_z") * xp[..., 2]
-        u = (v - P1) / K1
+            return self.torque_from_floats(*x.tolist())
+        cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
+        u, a_th, a_ph = self._law(np.moveaxis(self._lookup(cols[1]), -1, 0), *cols, VECTOR)
+        if self.hold_period is not None:
+            mid = self._midpoint(*cols, a_th, a_ph)
+            u = self._law(np.moveaxis(self._lookup(mid[1]), -1, 0), *mid, VECTOR)[0]
         if self.torque_limit is not None:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u
@@ -237,5 +191,6 @@ class TransverseLQR:
             "type": "TransverseLQR",
             "orbit": self.orbit.describe(),
             "torque_limit_Nm": self.torque_limit,
+            "hold_period_s": self.hold_period,
             "gains_source": self.source,
         }

@@ -26,6 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
+from butterfly_mj import cache
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
@@ -38,12 +41,21 @@ from controllers.riccati_reference import (
     prde_residual,
     solve_periodic_riccati,
 )
+from controllers.riccati_sampled import SampledRiccatiError, discretize, solve_sampled_riccati
 from controllers.transverse import TransverseModel
 
-__all__ = ["StabilizationError", "Stabilization", "stabilize", "SOLVERS"]
+__all__ = [
+    "StabilizationError",
+    "Stabilization",
+    "ControlSettings",
+    "stabilize",
+    "synthesize",
+    "SOLVERS",
+]
 
 Array = NDArray[np.float64]
 SOLVERS = ("reference", "lmi", "lyapunov")
+GAINS = ("sampled", "continuous")
 
 
 class StabilizationError(RuntimeError):
@@ -112,6 +124,38 @@ def _relative_gap(X: Array, X_ref: Array) -> float:
     )
 
 
+def _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period, extra, **opts):
+    """(t_k, K, X) of a continuous-time solver; ``extra`` collects what it reports."""
+    if solver == "lyapunov":
+        lyap = synthesize_lyapunov_gains(A_spline, B_spline, period, segments=opts["segments"])
+        extra["lifted_multipliers_abs"] = np.abs(lyap.lifted_multipliers).tolist()
+        # Compare with the LQR (Appendix A asks for it): its gains on the same grid.
+        ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
+        K_lqr = -np.einsum("nij,nj->ni", ref.X, B_spline(ref.t)) / gamma
+        K_on_grid = CubicSpline(ref.t, K_lqr, bc_type="periodic")(lyap.t)
+        extra["lqr_gain_min"] = K_lqr.min(axis=0).tolist()
+        extra["lqr_gain_max"] = K_lqr.max(axis=0).tolist()
+        extra["gain_rms_difference_to_lqr"] = np.sqrt(
+            np.mean((lyap.K - K_on_grid) ** 2, 0)
+        ).tolist()
+        return lyap.t, lyap.K, None
+    if solver == "reference":
+        ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
+        t_k, X = ref.t, ref.X
+    else:
+        lmi = solve_lmi(t, A, B, Q, gamma, period, fourier=opts["fourier"], samples=opts["samples"])
+        t_k = np.linspace(0.0, period, 4001)
+        X = lmi.X(t_k)
+        X[-1] = X[0]  # periodic to rounding; exactly, for the periodic spline of the gains
+        extra["lmi_status"] = lmi.status
+        extra["lmi_clarabel_time_s"] = lmi.solver_time_s
+        extra["lmi_gap_to_reference"] = _relative_gap(
+            X, solve_periodic_riccati(t, A, B, Q, gamma, period).X
+        )
+    extra["prde_residual_max"] = prde_residual(t_k, X, A_spline(t_k), B_spline(t_k), Q, gamma)
+    return t_k, -np.einsum("nij,nj->ni", X, B_spline(t_k)) / gamma, X
+
+
 def stabilize(
     orbit: PeriodicOrbit,
     *,
@@ -123,6 +167,8 @@ def stabilize(
     n_time: int = 4000,
     torque_limit: float | None = None,
     lyapunov_segments: int = 200,
+    gains: str = "continuous",
+    hold: float = 1e-3,
 ) -> Stabilization:
     """Periodic gains for the orbit's transverse linearisation, verified by Floquet analysis.
 
@@ -140,94 +186,153 @@ def stabilize(
         Samples of A(t), B(t) over the period.
     torque_limit : float, optional
         Saturation of the returned controller [N m].
+    gains : {"continuous", "sampled"}
+        ``sampled`` designs for a digital loop that holds the torque for ``hold`` seconds: with
+        the reference solver, the gains solve the periodic discrete Riccati equation of the exact
+        zero-order-hold discretisation (:mod:`controllers.riccati_sampled`), and the controller
+        evaluates its law half a hold period ahead (``TransverseLQR.hold_period``); the check is
+        the sampled loop's multipliers. ``continuous`` gains are checked in continuous time.
+    hold : float
+        The hold (control) period [s] of ``sampled`` gains.
     """
     if solver not in SOLVERS:
-        raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
+        raise UserInputError(f"--solver: expected one of {', '.join(SOLVERS)}, got {solver!r}")
+    if gains not in GAINS:
+        raise UserInputError(f"--gains: expected one of {', '.join(GAINS)}, got {gains!r}")
     Q = np.eye(3) if Q is None else np.asarray(Q, dtype=float)
     if Q.shape != (3, 3) or not np.all(np.isfinite(Q)) or np.min(np.linalg.eigvalsh(Q)) <= 0:
-        raise ValueError("Q: must be a finite, symmetric positive definite 3x3 matrix")
+        raise UserInputError("--Q: must be a finite, symmetric positive definite 3x3 matrix")
     if not (np.isfinite(gamma) and gamma > 0):
-        raise ValueError(f"gamma: must be positive and finite, got {gamma!r}")
-    tm = TransverseModel(orbit)
-    t, A, B = tm.linearization_in_time(n_time)
+        raise UserInputError(f"--gamma: must be positive and finite, got {gamma!r}")
+    t, A, B = TransverseModel(orbit).linearization_in_time(n_time)
     period = orbit.period
     A_spline, B_spline = periodic_splines(t, A, B, period)
-    extra: dict[str, Any] = {}
-    X = None
-    residual = None
-    gap = None
+    extra: dict[str, Any] = {"gains": gains}
     start = time.perf_counter()
+    opts = {"fourier": fourier, "samples": samples, "segments": lyapunov_segments}
     try:
-        if solver == "lyapunov":
-            lyap = synthesize_lyapunov_gains(A_spline, B_spline, period, segments=lyapunov_segments)
-            t_k, K = lyap.t, lyap.K
-            extra["lifted_multipliers_abs"] = np.abs(lyap.lifted_multipliers).tolist()
-            solve_time = time.perf_counter() - start
-            # Compare with the LQR (Appendix A asks for it): its gains on the same grid.
-            ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
-            K_lqr = -np.einsum("nij,nj->ni", ref.X, B_spline(ref.t)) / gamma
-            K_lqr_on_grid = CubicSpline(ref.t, K_lqr, bc_type="periodic")(t_k)
-            extra["lqr_gain_min"] = K_lqr.min(axis=0).tolist()
-            extra["lqr_gain_max"] = K_lqr.max(axis=0).tolist()
-            extra["gain_rms_difference_to_lqr"] = np.sqrt(
-                np.mean((K - K_lqr_on_grid) ** 2, axis=0)
-            ).tolist()
-        else:
-            ref = None
-            if solver == "reference":
-                ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
-                solve_time = time.perf_counter() - start
-                t_k, X = ref.t, ref.X
-            else:
-                lmi = solve_lmi(t, A, B, Q, gamma, period, fourier=fourier, samples=samples)
-                solve_time = time.perf_counter() - start
-                t_k = np.linspace(0.0, period, 4001)
-                X = lmi.X(t_k)
-                extra["lmi_status"] = lmi.status
-                extra["lmi_clarabel_time_s"] = lmi.solver_time_s
-                ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
-                gap = _relative_gap(X, ref.X)
-            residual = prde_residual(t_k, X, A_spline(t_k), B_spline(t_k), Q, gamma)
-            K = -np.einsum("nij,nj->ni", X, B_spline(t_k)) / gamma
-    except (PeriodicRiccatiError, LMIError, LyapunovError) as exc:
+        t_k, K, X = _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period,
+                                      extra, **opts)  # fmt: skip
+        if gains == "sampled" and solver == "reference":
+            data = discretize(A_spline, B_spline, period, hold, Q=Q, gamma=gamma)
+            sampled = solve_sampled_riccati(data, X[0])
+            t_k, K = sampled.t, sampled.K
+            extra["sampled_multipliers_abs"] = np.abs(sampled.multipliers).tolist()
+            extra["hold_period_s"] = sampled.h
+    except (PeriodicRiccatiError, LMIError, LyapunovError, SampledRiccatiError) as exc:
         raise StabilizationError(f"{solver}: {exc}") from None
+    solve_time = time.perf_counter() - start
     if not np.all(np.isfinite(K)):
         raise StabilizationError(f"{solver}: gains are not finite")
-    if solver == "lyapunov":
-        # Piecewise-constant gains: hold K_i over its segment when applied continuously.
-        def K_of_t(s: float) -> Array:
-            i = int(np.searchsorted(t_k, s % period, side="right")) - 1
-            return K[min(max(i, 0), len(K) - 1)]
-    else:
-        K_of_t = CubicSpline(t_k, K, bc_type="periodic")
-    result = floquet(
-        monodromy(lambda s: A_spline(s) + np.outer(B_spline(s), K_of_t(s)), period, 3), period
-    )
-    if not result.stable:
-        raise StabilizationError(f"{solver}: gains do not stabilise the orbit: {result.verdict}")
-    W = controllability_gramian(A_spline, B_spline, period, 3)
+    result = _check(solver, gains, t_k, K, A_spline, B_spline, period, extra)
+    # Piecewise-constant gains (Lyapunov segments, sampled intervals) act over their interval:
+    # tabulate them at its middle.
+    shift = 0.0 if solver != "lyapunov" and gains == "continuous" else 0.5 * period / len(t_k)
     controller = TransverseLQR(
         orbit,
-        orbit.phi_of_time(t_k if solver != "lyapunov" else t_k + 0.5 * period / len(t_k)),
+        orbit.phi_of_time(t_k + shift if gains == "continuous" else t_k),
         K,
         torque_limit,
-        {
-            "solver": solver,
-            "Q_diag": np.diag(Q).tolist(),
-            "gamma": gamma,
-            **({"fourier": fourier, "samples": samples} if solver == "lmi" else {}),
-        },
-    )
+        {"solver": solver, "gains": gains, "Q_diag": np.diag(Q).tolist(), "gamma": gamma,
+         **({"fourier": fourier, "samples": samples} if solver == "lmi" else {})},
+        hold_period=hold if gains == "sampled" else None,
+    )  # fmt: skip
     return Stabilization(
         solver=solver,
         t=t_k,
         K=K,
-        X=X,
+        X=X if gains == "continuous" else None,
         solve_time_s=solve_time,
-        prde_residual=residual,
+        prde_residual=extra.pop("prde_residual_max", None),
         floquet=result,
-        gramian_eigenvalues=np.linalg.eigvalsh(W),
-        lmi_gap_to_reference=gap,
+        gramian_eigenvalues=np.linalg.eigvalsh(
+            controllability_gramian(A_spline, B_spline, period, 3)
+        ),
+        lmi_gap_to_reference=extra.pop("lmi_gap_to_reference", None),
         controller=controller,
         extra=extra,
     )
+
+
+def _check(solver, gains, t_k, K, A_spline, B_spline, period, extra) -> FloquetResult:
+    """Floquet check of the gains; raises :class:`StabilizationError` if they do not stabilise."""
+    if gains == "sampled" and "sampled_multipliers_abs" in extra:
+        mult = np.array(extra["sampled_multipliers_abs"])
+        result = FloquetResult(np.diag(mult), mult.astype(complex), np.log(mult.astype(complex))
+                               / period, bool(np.all(mult < 1.0)))  # fmt: skip
+    else:
+        if solver == "lyapunov":
+            # Piecewise-constant gains: hold K_i over its segment when applied continuously.
+            def K_of_t(s: float) -> Array:
+                i = int(np.searchsorted(t_k, s % period, side="right")) - 1
+                return K[min(max(i, 0), len(K) - 1)]
+        else:
+            K_of_t = CubicSpline(t_k, K, bc_type="periodic")
+        closed = monodromy(lambda s: A_spline(s) + np.outer(B_spline(s), K_of_t(s)), period, 3)
+        result = floquet(closed, period)
+    if not result.stable:
+        raise StabilizationError(f"{solver}: gains do not stabilise the orbit: {result.verdict}")
+    return result
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlSettings:
+    """How to compute the gains (see :func:`stabilize`); each field's range is declared."""
+
+    solver: str = setting(
+        "reference",
+        "gain synthesis: accurate periodic Riccati, the report's convex Fourier LMI, or the"
+        " Appendix A periodic Lyapunov synthesis",
+        choices=SOLVERS,
+    )
+    Q: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    gamma: float = setting(1.0, "LQR input weight", lo=0, hi=1e6, open_lo=True)
+    fourier: int = setting(40, "LMI: Fourier harmonics M", lo=1, hi=200, kind=int)
+    samples: int = setting(1000, "LMI: sample times N", lo=3, hi=20000, kind=int)
+    torque_limit: float | None = setting(
+        None, "saturate the plate torque [N m]", lo=0, hi=10, open_lo=True, optional=True
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+        if len(self.Q) != 3 or not all(np.isfinite(q) and q > 0 for q in self.Q):
+            raise UserInputError(f"--Q: expected three positive numbers q1,q2,q3, got {self.Q}")
+        if self.samples < 2 * self.fourier + 1:
+            raise UserInputError(
+                f"--fourier/--samples: need N >= 2M + 1, got M = {self.fourier}, N = {self.samples}"
+            )
+
+    @classmethod
+    def parse_Q(cls, text: str) -> tuple[float, float, float]:
+        """Q from "q1,q2,q3"."""
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise UserInputError(f"--Q {text!r}: expected three numbers q1,q2,q3") from None
+        if len(values) != 3:
+            raise UserInputError(f"--Q {text!r}: expected three numbers q1,q2,q3")
+        return values  # type: ignore[return-value]
+
+
+def synthesize(orbit: PeriodicOrbit, settings: ControlSettings | None = None) -> Stabilization:
+    """:func:`stabilize` with ``settings``, from the set-up cache when it was solved before
+    (the key holds the robot's parameters, the orbit and every setting)."""
+    settings = settings or ControlSettings()
+    inputs = {
+        "params": orbit.reduced.params.to_dict(),
+        "orbit": orbit.describe(),
+        "settings": dataclasses.asdict(settings),
+    }
+
+    def compute() -> Stabilization:
+        return stabilize(
+            orbit,
+            solver=settings.solver,
+            Q=np.diag(settings.Q),
+            gamma=settings.gamma,
+            fourier=settings.fourier,
+            samples=settings.samples,
+            torque_limit=settings.torque_limit,
+        )
+
+    return cache.cached("gains", inputs, compute)

@@ -1,14 +1,13 @@
-"""Shared fixtures: the default parameters and their (cached) geometry and models."""
+"""Session fixtures: parameters, geometry, models, the designed and Surov orbits, a stabilised
+controller, the compiled MuJoCo model. (The session's environment is set in the root conftest.)"""
 
-import os
-
+import numpy as np
 import pytest
 
-os.environ.setdefault("MPLBACKEND", "Agg")
-
-from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel  # noqa: E402
-from butterfly_mj.model.geometry import RimGeometry  # noqa: E402
-from butterfly_mj.model.params import RobotParams  # noqa: E402
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.presets import orbit_from_preset
 
 
 @pytest.fixture(scope="session")
@@ -29,3 +28,37 @@ def gen_model(params, geometry) -> GeneralizedModel:
 @pytest.fixture(scope="session")
 def exc_model(params, geometry) -> ExcessiveModel:
     return ExcessiveModel(params, geometry)
+
+
+@pytest.fixture(scope="session")
+def designed(params):
+    """The designed orbit (the package's default)."""
+    return orbit_from_preset(params, "designed")
+
+
+@pytest.fixture(scope="session")
+def surov(params):
+    """Surov et al.'s orbit (eq. 3.10, a = -0.03, phidot0 = 0.975)."""
+    return orbit_from_preset(params, "surov2015")
+
+
+@pytest.fixture(scope="session")
+def designed_stabilization(designed):
+    """The reference-Riccati stabilisation of the designed orbit with the episode weights."""
+    from controllers.synthesis import stabilize
+
+    return stabilize(designed, Q=np.diag([1.0, 1.0, 10.0]))
+
+
+@pytest.fixture(scope="session")
+def controller(designed_stabilization):
+    """The transverse-LQR controller of the designed orbit (Q = 1, 1, 10)."""
+    return designed_stabilization.controller
+
+
+@pytest.fixture(scope="session")
+def mj_model(params):
+    """The compiled MuJoCo model of the default parameters."""
+    from butterfly_mj.mujoco.files import load_model
+
+    return load_model(params)

@@ -23,24 +23,106 @@ Everything is vectorised: a generalized state is an array of shape ``(..., 4)`` 
 
 from __future__ import annotations
 
+import dataclasses
+from types import SimpleNamespace
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.model import rim
 from butterfly_mj.model.geometry import GeometryAt, RimGeometry
 from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.xp import VECTOR
 
-__all__ = ["GeneralizedModel", "ExcessiveModel", "contact_forces", "ball_kinematics"]
+__all__ = [
+    "InertiaConstants",
+    "drift_and_input",
+    "geometry_columns",
+    "GeneralizedModel",
+    "ExcessiveModel",
+    "contact_forces",
+    "ball_kinematics",
+]
 
 Array = NDArray[np.float64]
 
 
-def _solve2(M: Array, b: Array) -> Array:
-    """Solve stacked 2x2 systems M x = b (closed form: cheaper than np.linalg.solve here)."""
-    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
-    x0 = (M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]) / det
-    x1 = (M[..., 0, 0] * b[..., 1] - M[..., 1, 0] * b[..., 0]) / det
-    return np.stack([x0, x1], axis=-1)
+@dataclasses.dataclass(frozen=True)
+class InertiaConstants:
+    """The parameter combinations the generalized model needs.
+
+    Attributes
+    ----------
+    m, mg : ball mass [kg] and weight [N];
+    i0 : J_p + J_b [kg m^2], M11 without the ball's orbital part;
+    jb_over_r : J_b / R [kg m];
+    m_eff : m + J_b / R^2 [kg], translational plus rolling inertia of the ball.
+    """
+
+    m: float
+    mg: float
+    i0: float
+    jb_over_r: float
+    m_eff: float
+
+    @classmethod
+    def of(cls, p: RobotParams) -> InertiaConstants:
+        R = p.effective_radius
+        return cls(p.m, p.m * p.g, p.J_p + p.J_b, p.J_b / R, p.m + p.J_b / R**2)
+
+
+def mass_entries(k: InertiaConstants, ds: Any, x1: Any, x10: Any) -> tuple[Any, Any, Any]:
+    """(M11, M12, M22) of M(phi) from the geometry at phi [kg m^2]."""
+    return k.i0 + k.m * x10, ds * (k.m * x1 - k.jb_over_r), k.m_eff * ds * ds
+
+
+def mass_derivative_entries(
+    k: InertiaConstants, ds: Any, dds: Any, x1: Any, x3: Any, x5: Any
+) -> tuple[Any, Any, Any]:
+    """(dM11, dM12, dM22) of dM/dphi from the geometry at phi."""
+    return (
+        2 * k.m * ds * x5,
+        dds * (k.m * x1 - k.jb_over_r) + k.m * ds * ds * x3,
+        2 * k.m_eff * ds * dds,
+    )
+
+
+def drift_and_input(
+    k: InertiaConstants,
+    geo: tuple[Any, ...],
+    theta: Any,
+    dtheta: Any,
+    dphi: Any,
+    xp: SimpleNamespace,
+) -> tuple[Any, Any, Any, Any]:
+    """Accelerations q'' = a0 + b u of the generalized model: (a0_theta, a0_phi, b_theta, b_phi).
+
+    The one implementation of ``M q'' + C q' + G = [u, 0]`` solved for q'', written against
+    ``xp`` so that it serves one state in Python floats (``SCALAR``, the controller's hot path)
+    and arrays of states (``VECTOR``).
+
+    Parameters
+    ----------
+    geo : tuple
+        (ds, dds, x1, x3, x5, x10, rho_x, rho_y, tau_x, tau_y) at phi (floats or arrays).
+    """
+    ds, dds, x1, x3, x5, x10, rx, ry, tx, ty = geo
+    m11, m12, m22 = mass_entries(k, ds, x1, x10)
+    d11, d12, d22 = mass_derivative_entries(k, ds, dds, x1, x3, x5)
+    c, s = xp.cos(theta), xp.sin(theta)
+    r1 = -(d11 * dtheta * dphi + d12 * dphi * dphi) - k.mg * (c * rx - s * ry)
+    r2 = -(-0.5 * d11 * dtheta * dtheta + 0.5 * d22 * dphi * dphi) - k.mg * ds * (s * tx + c * ty)
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det, m22 / det, -m12 / det
+
+
+def geometry_columns(geo: GeometryAt) -> tuple[Array, ...]:
+    """The geometry tuple :func:`drift_and_input` takes, from evaluated geometry."""
+    return (
+        geo.ds, geo.dds, geo.x1, geo.x3, geo.x5, geo.x10,
+        geo.rho[..., 0], geo.rho[..., 1], geo.tau[..., 0], geo.tau[..., 1],
+    )  # fmt: skip
 
 
 class GeneralizedModel:
@@ -56,34 +138,21 @@ class GeneralizedModel:
     def __init__(self, params: RobotParams, geometry: RimGeometry | None = None) -> None:
         self.params = params
         self.geometry = geometry or RimGeometry.from_params(params)
-        p = params
-        R = p.effective_radius
-        self._m, self._g = p.m, p.g
-        self._i0 = p.J_p + p.J_b  # M11 without the ball's orbital part
-        self._jb_over_r = p.J_b / R
-        self._m_eff = p.m + p.J_b / R**2  # translational + rolling inertia of the ball
+        self.constants = InertiaConstants.of(params)
 
     # ------------------------------------------------------------------ matrices
     def mass_matrix(self, phi: ArrayLike, geo: GeometryAt | None = None) -> Array:
         """M(phi), shape ``S + (2, 2)`` [kg m^2]."""
         geo = geo or self.geometry.evaluate(phi)
-        m12 = geo.ds * (self._m * geo.x1 - self._jb_over_r)
-        return np.stack(
-            [
-                np.stack([self._i0 + self._m * geo.x10, m12], axis=-1),
-                np.stack([m12, self._m_eff * geo.ds**2], axis=-1),
-            ],
-            axis=-2,
-        )
+        m11, m12, m22 = mass_entries(self.constants, geo.ds, geo.x1, geo.x10)
+        return _sym2(m11, m12, m22)
 
     def mass_matrix_derivative(self, phi: ArrayLike, geo: GeometryAt | None = None) -> Array:
         """dM/dphi, shape ``S + (2, 2)``."""
         geo = geo or self.geometry.evaluate(phi)
-        m = self._m
-        d11 = 2 * m * geo.ds * geo.x5
-        d12 = geo.dds * (m * geo.x1 - self._jb_over_r) + m * geo.ds**2 * geo.x3
-        d22 = 2 * self._m_eff * geo.ds * geo.dds
-        return np.stack([np.stack([d11, d12], -1), np.stack([d12, d22], -1)], axis=-2)
+        return _sym2(
+            *mass_derivative_entries(self.constants, geo.ds, geo.dds, geo.x1, geo.x3, geo.x5)
+        )
 
     def coriolis(self, phi: ArrayLike, dtheta: ArrayLike, dphi: ArrayLike, geo=None) -> Array:
         """C(q, q') q', shape ``S + (2,)`` [N m]."""
@@ -98,7 +167,7 @@ class GeneralizedModel:
         """G(q) = dV/dq, shape ``S + (2,)`` [N m]."""
         geo = geo or self.geometry.evaluate(phi)
         c, s = np.cos(theta), np.sin(theta)
-        mg = self._m * self._g
+        mg = self.constants.mg
         g1 = mg * (c * geo.rho[..., 0] - s * geo.rho[..., 1])
         g2 = mg * geo.ds * (s * geo.tau[..., 0] + c * geo.tau[..., 1])
         return np.stack([g1, g2], axis=-1)
@@ -107,8 +176,8 @@ class GeneralizedModel:
     def potential_energy(self, theta: ArrayLike, phi: ArrayLike, geo=None) -> Array:
         """V = m g (Pi(theta) rho)_y [J] (zero at the hinge height)."""
         geo = geo or self.geometry.evaluate(phi)
-        return (
-            self._m * self._g * (np.sin(theta) * geo.rho[..., 0] + np.cos(theta) * geo.rho[..., 1])
+        return self.constants.mg * (
+            np.sin(theta) * geo.rho[..., 0] + np.cos(theta) * geo.rho[..., 1]
         )
 
     def energy(self, state: ArrayLike) -> Array:
@@ -121,29 +190,6 @@ class GeneralizedModel:
         return kinetic + self.potential_energy(x[..., 0], x[..., 1], geo)
 
     # ------------------------------------------------------------------ dynamics
-    def accelerations(
-        self, state: ArrayLike, torque: ArrayLike = 0.0, *, lock: str | None = None
-    ) -> Array:
-        """(theta'', phi'') of states ``(..., 4)`` under plate torque ``u`` [N m].
-
-        ``lock="theta"`` holds the plates (theta'' = 0), ``lock="phi"`` glues the ball to the
-        plates (phi'' = 0); the torque then acts on the remaining coordinate only.
-        """
-        x = np.asarray(state, dtype=float)
-        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
-        geo = self.geometry.evaluate(phi)
-        M = self.mass_matrix(phi, geo)
-        rhs = -self.coriolis(phi, dtheta, dphi, geo) - self.gravity(theta, phi, geo)
-        rhs[..., 0] += torque
-        if lock is None:
-            return _solve2(M, rhs)
-        zero = np.zeros_like(phi)
-        if lock == "theta":
-            return np.stack([zero, rhs[..., 1] / M[..., 1, 1]], axis=-1)
-        if lock == "phi":
-            return np.stack([rhs[..., 0] / M[..., 0, 0], zero], axis=-1)
-        raise ValueError(f"lock: expected None, 'theta' or 'phi', got {lock!r}")
-
     def split_dynamics(self, state: ArrayLike) -> tuple[Array, Array]:
         """Drift and input parts of the accelerations: q'' = a0 + b u.
 
@@ -154,12 +200,37 @@ class GeneralizedModel:
         """
         x = np.asarray(state, dtype=float)
         theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        cols = geometry_columns(self.geometry.evaluate(phi))
+        a_th, a_ph, b_th, b_ph = drift_and_input(self.constants, cols, theta, dtheta, dphi, VECTOR)
+        return np.stack([a_th, a_ph], axis=-1), np.stack([b_th, b_ph], axis=-1)
+
+    def accelerations(
+        self, state: ArrayLike, torque: ArrayLike = 0.0, *, lock: str | None = None
+    ) -> Array:
+        """(theta'', phi'') of states ``(..., 4)`` under plate torque ``u`` [N m].
+
+        ``lock="theta"`` holds the plates (theta'' = 0), ``lock="phi"`` glues the ball to the
+        plates (phi'' = 0); the torque then acts on the remaining coordinate only.
+        """
+        if lock is None:
+            a0, b = self.split_dynamics(state)
+            return a0 + b * np.asarray(torque, dtype=float)[..., None]
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
         geo = self.geometry.evaluate(phi)
         M = self.mass_matrix(phi, geo)
         rhs = -self.coriolis(phi, dtheta, dphi, geo) - self.gravity(theta, phi, geo)
-        unit = np.zeros_like(rhs)
-        unit[..., 0] = 1.0
-        return _solve2(M, rhs), _solve2(M, unit)
+        zero = np.zeros_like(phi)
+        if lock == "theta":
+            return np.stack([zero, rhs[..., 1] / M[..., 1, 1]], axis=-1)
+        if lock == "phi":
+            return np.stack([(rhs[..., 0] + torque) / M[..., 0, 0], zero], axis=-1)
+        raise ValueError(f"lock: expected None, 'theta' or 'phi', got {lock!r}")
+
+
+def _sym2(a: Array, b: Array, c: Array) -> Array:
+    """Stacked symmetric 2x2 matrices [[a, b], [b, c]], shape ``S + (2, 2)``."""
+    return np.stack([np.stack([a, b], axis=-1), np.stack([b, c], axis=-1)], axis=-2)
 
 
 class ExcessiveModel:

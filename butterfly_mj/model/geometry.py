@@ -11,8 +11,8 @@ ball centre rho (the ideal curve of Sec. 2.1). This module gives, for any phi (a
 * the scalar products x1 ... x11 of eq. 2.17.
 
 How it is computed: every quantity is closed form in the rim angle vartheta
-(:mod:`butterfly_mj.model.rim`); a Newton solve maps phi -> vartheta exactly on a fine uniform phi grid,
-and a periodic cubic spline (``scipy.interpolate.CubicSpline``) interpolates each quantity
+(:mod:`butterfly_mj.model.rim`); a Newton solve maps phi -> vartheta exactly on a fine uniform phi
+grid, and a periodic cubic spline (``scipy.interpolate.CubicSpline``) interpolates each quantity
 separately, so no derivative is taken of an interpolant (derivatives of interpolants amplify the
 grid's rounding noise). :meth:`RimGeometry.exact` evaluates the closed form at any phi and is the
 reference the spline is tested against (relative error about 1e-12 on the default grid).
@@ -20,7 +20,6 @@ reference the spline is tested against (relative error about 1e-12 on the defaul
 Example
 -------
 >>> from butterfly_mj.model.params import RobotParams
-from butterfly_mj.model.quadrature import cumulative_integral
 >>> geom = RimGeometry.from_params(RobotParams())
 >>> at = geom.evaluate([0.0, 0.5])
 >>> at.rho.shape, at.x1.shape
@@ -36,9 +35,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
+from butterfly_mj import cache
+from butterfly_mj.errors import UserInputError
 from butterfly_mj.model import rim
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.quadrature import cumulative_integral
+from butterfly_mj.model.rim import RimSeries
 
 __all__ = ["RimGeometry", "GeometryAt"]
 
@@ -156,14 +158,14 @@ class GeometryAt:
         return np.sum(self.kappa * self.kappa, axis=-1)
 
 
-def _closed_form(vartheta: Array, delta0: float, delta2: float, radius: float) -> dict[str, Array]:
+def _closed_form(vartheta: Array, curve: RimSeries, radius: float) -> dict[str, Array]:
     """All phi-quantities at rim angles ``vartheta`` (closed form, exact to rounding)."""
-    _, r1, r2, _ = rim.point_derivatives(vartheta, delta0, delta2)
-    c = rim.curvature(vartheta, delta0, delta2)
-    dc = rim.curvature_derivative(vartheta, delta0, delta2)
-    rho = rim.offset_point(vartheta, delta0, delta2, radius)
-    drho = rim.offset_tangent(vartheta, delta0, delta2, radius)
-    ddrho = rim.offset_second_derivative(vartheta, delta0, delta2, radius)
+    _, r1, r2 = curve.point_derivatives(vartheta, 2)
+    c = curve.curvature(vartheta)
+    dc = curve.curvature_derivative(vartheta)
+    rho = curve.offset_point(vartheta, radius)
+    drho = curve.offset_tangent(vartheta, radius)
+    ddrho = curve.offset_second_derivative(vartheta, radius)
     speed = np.linalg.norm(r1, axis=-1)
     stretch = 1.0 + radius * c  # ds_rho / ds_rim > 0 (checked in RobotParams)
     rho2 = np.sum(rho * rho, axis=-1)
@@ -198,16 +200,31 @@ class RimGeometry:
     Parameters
     ----------
     params : RobotParams
-        Uses ``rim_delta0``, ``rim_delta2`` and ``effective_radius``.
+        Uses ``rim`` and ``effective_radius``.
     n_grid : int, keyword-only
         Number of uniform phi intervals of the interpolation grid (default 16384).
     """
 
-    def __init__(self, params: RobotParams, *, n_grid: int = 16384) -> None:
+    def __init__(
+        self, params: RobotParams, *, n_grid: int = 16384, _tables: dict | None = None
+    ) -> None:
         if n_grid < 64:
-            raise ValueError(f"n_grid: must be at least 64, got {n_grid}")
+            raise UserInputError(f"n_grid: must be at least 64, got {n_grid}")
         self.params = params
-        self._coef = (params.rim_delta0, params.rim_delta2, params.effective_radius)
+        self.n_grid = n_grid
+        self._coef = (params.rim, params.effective_radius)
+        tables = _tables if _tables is not None else self._build_tables(n_grid)
+        self.perimeter = tables["perimeter"]
+        self._spline = tables["spline"]
+        self._s_grid = tables["s_grid"]
+        self._phi_grid = tables["phi_grid"]
+
+    def __reduce__(self):
+        # A geometry is a pure function of its parameters: pickle the parameters (orbits and
+        # controllers in the set-up cache then share one geometry instead of a 5 MB copy each).
+        return (_cached_geometry, (self.params, self.n_grid))
+
+    def _build_tables(self, n_grid: int) -> dict:
         self.perimeter = self._arc_length(np.array([TWO_PI]))[0]
         phi_grid = np.linspace(0.0, TWO_PI, n_grid + 1)
         vartheta = self.vartheta_exact(phi_grid)
@@ -221,15 +238,18 @@ class RimGeometry:
         table[:, _COL["rho_x"]], table[:, _COL["rho_y"]] = q["rho"][:, 0], q["rho"][:, 1]
         table[:, _COL["tau_x"]], table[:, _COL["tau_y"]] = q["tau"][:, 0], q["tau"][:, 1]
         table[-1] = table[0]  # exact periodicity for the spline
-        self._spline = CubicSpline(phi_grid, table, axis=0, bc_type="periodic")
-        self._s_grid = s
-        self._phi_grid = phi_grid
+        return {
+            "perimeter": self.perimeter,
+            "spline": CubicSpline(phi_grid, table, axis=0, bc_type="periodic"),
+            "s_grid": s,
+            "phi_grid": phi_grid,
+        }
 
     @classmethod
-    @functools.lru_cache(maxsize=8)
     def from_params(cls, params: RobotParams, *, n_grid: int = 16384) -> RimGeometry:
-        """Cached constructor: one geometry per distinct parameter set."""
-        return cls(params, n_grid=n_grid)
+        """Cached constructor: one geometry per distinct parameter set (in this process, and
+        its tables in the set-up cache, :mod:`butterfly_mj.cache`)."""
+        return _cached_geometry(params, n_grid)
 
     # ----------------------------------------------------------------- exact (reference) side
     def vartheta_exact(self, phi: ArrayLike, *, tol: float = 1e-15, max_iter: int = 30) -> Array:
@@ -320,3 +340,15 @@ class RimGeometry:
             if np.all(np.abs(step) <= tol):
                 break
         return phi + TWO_PI * turns
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_geometry(params: RobotParams, n_grid: int) -> RimGeometry:
+    inputs = {"params": params.to_dict(), "n_grid": n_grid}
+
+    def build() -> dict:
+        bare = RimGeometry.__new__(RimGeometry)  # just the closed form, to build the tables
+        bare._coef = (params.rim, params.effective_radius)
+        return bare._build_tables(n_grid)
+
+    return RimGeometry(params, n_grid=n_grid, _tables=cache.cached("geometry", inputs, build))

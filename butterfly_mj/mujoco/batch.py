@@ -1,15 +1,23 @@
-"""Many MuJoCo episodes stepped together (``mujoco.batch.Batch``), for sweeps and speed.
+"""Many MuJoCo simulations of the robot stepped together (``mujoco.batch.Batch``).
 
 Each simulation needs its tangent contact boxes moved before every step; ``Batch.expand`` gives
-every simulation its own ``body_pos``/``body_quat``, and one vectorised Newton solve serves all of
-them. One vectorised controller call (e.g. ``TransverseLQR`` on an (n, 4) array) then serves every
+every simulation its own ``body_pos``/``body_quat``, and the contact core
+(:mod:`butterfly_mj.mujoco.contact`, the same formulas the single simulation runs on floats)
+serves all of them in one vectorised call. One vectorised controller call then serves every
 episode between steps, so the Python cost per episode-step shrinks with the batch size while
-MuJoCo steps natively on its thread pool.
+MuJoCo steps natively on its thread pool. Every method takes ``ids``, the simulations to work on
+(default all), so that a sweep can process only the live ones.
 
 Example
 -------
->>> runner = BatchRunner(params, model, nsim=256)                          # doctest: +SKIP
->>> runner.set_states(states); runner.step(controller(runner.get_states()))  # doctest: +SKIP
+>>> from butterfly_mj.model.params import RobotParams
+>>> from butterfly_mj.mujoco.files import load_model
+>>> params = RobotParams()
+>>> runner = BatchRunner(params, load_model(params), nsim=2)
+>>> runner.set_states([[0.0, 0.2, 0.0, 0.0], [0.0, -0.2, 0.0, 0.0]])
+>>> runner.step([0.0, 0.0])
+>>> runner.get_states()[:, 1].round(3).tolist()    # the balls start rolling down
+[0.2, -0.2]
 """
 
 from __future__ import annotations
@@ -19,14 +27,16 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
-from butterfly_mj.mujoco.runtime import ball_pose_from_state
+from butterfly_mj.model.xp import VECTOR
+from butterfly_mj.mujoco import contact
 
 __all__ = ["BatchRunner"]
 
 Array = NDArray[np.float64]
-TWO_PI = 2 * np.pi
+Ids = NDArray[np.intp] | None
 
 
 class BatchRunner:
@@ -36,7 +46,7 @@ class BatchRunner:
     ----------
     params : RobotParams
     model : mujoco.MjModel
-        The tangent-box model (:func:`butterfly_mj.mujoco.runtime.load_model`).
+        The tangent-box model (:func:`butterfly_mj.mujoco.files.load_model`).
     nsim : int
     nthread : int
         MuJoCo threads (0: all CPUs).
@@ -46,33 +56,44 @@ class BatchRunner:
         self, params: RobotParams, model: mujoco.MjModel, nsim: int, nthread: int = 0
     ) -> None:
         if nsim < 1:
-            raise ValueError(f"nsim: must be at least 1, got {nsim}")
+            raise UserInputError(f"nsim: must be at least 1, got {nsim}")
         self.params, self.model, self.nsim = params, model, nsim
         self.batch = mujoco.batch.Batch(model, nsim, nthread)
         self.geometry = RimGeometry.from_params(params)
+        self.rim = params.rim
+        self.radius = params.effective_radius
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
+        self.ncon = self.batch.bind("ncon")
         self.body_pos = self.batch.expand("body_pos")
         self.body_quat = self.batch.expand("body_quat")
         m = model
-        self._hq = int(m.jnt_qposadr[m.joint("hinge").id])
-        self._hv = int(m.jnt_dofadr[m.joint("hinge").id])
-        self._bq = int(m.jnt_qposadr[m.joint("ball").id])
-        self._bv = int(m.jnt_dofadr[m.joint("ball").id])
+        self._hq = int(m.joint("hinge").qposadr[0])
+        self._hv = int(m.joint("hinge").dofadr[0])
+        self._bq = int(m.joint("ball").qposadr[0])
+        self._bv = int(m.joint("ball").dofadr[0])
         self._boxes = [m.body("contact_front").id, m.body("contact_back").id]
-        self._depth = float(m.geom_size[m.geom("edge_front").id, 1])
-        self._d0, self._d2 = params.rim_delta0, params.rim_delta2
-        self._R = params.effective_radius
+        self._depth = float(m.geom("edge_front").size[1])
         self._vartheta = np.zeros(nsim)
         self._turns = np.zeros(nsim)
         self._last_phi = np.zeros(nsim)
+        self._tangent = (np.ones(nsim), np.zeros(nsim))
+        self._posed_theta = np.zeros(nsim)
+        self._impedance_rule = contact.impedance_rule(model, params.g)
+        if self._impedance_rule is not None:
+            self.pair_solimp = self.batch.expand("pair_solimp")
+
+    def _ids(self, ids: ArrayLike | None) -> NDArray[np.intp] | slice:
+        return slice(None) if ids is None else np.asarray(ids, dtype=np.intp)
 
     # ------------------------------------------------------------------ state
     def set_states(self, states: ArrayLike) -> None:
         """Set every simulation from generalized states (nsim, 4), rolling, in contact."""
         x = np.asarray(states, dtype=float).reshape(self.nsim, 4)
-        pose = ball_pose_from_state(self.geometry, self._R, x)
+        if not np.all(np.isfinite(x)):
+            raise UserInputError("states: must be finite")
+        pose = contact.ball_pose_from_state(self.geometry, self.radius, x)
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         q, v = self.qpos, self.qvel
         q[:, self._hq] = x[:, 0]
@@ -89,57 +110,83 @@ class BatchRunner:
         self.update_contact_geometry()
         self.batch.forward()
 
-    def _plate_frame(self) -> tuple[Array, Array, Array, Array]:
-        q, v = self.qpos, self.qvel
+    def _plate_frame(self, sel) -> tuple[Array, Array, Array, Array, Array, Array]:
+        q, v = self.qpos[sel], self.qvel[sel]
         th, dth = q[:, self._hq], v[:, self._hv]
-        px, py = q[:, self._bq], q[:, self._bq + 1]
-        rvx, rvy = v[:, self._bv] + dth * py, v[:, self._bv + 1] - dth * px
-        c, s = np.cos(th), np.sin(th)
-        return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
+        b, j = self._bq, self._bv
+        return (
+            th,
+            dth,
+            *contact.plate_frame(th, dth, q[:, b], q[:, b + 1], v[:, j], v[:, j + 1], VECTOR),
+        )
 
-    def get_states(self) -> Array:
-        """(nsim, 4) generalized states, phi unwrapped per simulation."""
-        cx, cy, vx, vy = self._plate_frame()
-        raw = np.arctan2(cx, cy)
-        jump = raw + self._turns - self._last_phi
-        self._turns -= TWO_PI * np.round(jump / TWO_PI)
-        phi = raw + self._turns
-        self._last_phi = phi
-        dphi = (vx * cy - vy * cx) / (cx * cx + cy * cy)
-        return np.column_stack([self.qpos[:, self._hq], phi, self.qvel[:, self._hv], dphi])
+    def get_states(self, ids: ArrayLike | None = None) -> Array:
+        """(n, 4) generalized states of the simulations ``ids`` (default all), phi unwrapped."""
+        sel = self._ids(ids)
+        th, dth, cx, cy, vx, vy = self._plate_frame(sel)
+        phi, dphi, turns = contact.ball_angle(
+            cx, cy, vx, vy, self._turns[sel], self._last_phi[sel], VECTOR
+        )
+        self._turns[sel] = turns
+        self._last_phi[sel] = phi
+        return np.column_stack([th, phi, dth, dphi])
+
+    def slip_speeds(self, ids: ArrayLike | None = None) -> Array:
+        """(n,) slip speeds [m/s] along the tangent the boxes were last posed with."""
+        sel = self._ids(ids)
+        _, dth, _, _, vx, vy = self._plate_frame(sel)
+        q, v = self.qpos[sel], self.qvel[sel]
+        i, j = self._bq + 3, self._bv + 3
+        spin = contact.ball_spin(*q[:, i : i + 4].T, *v[:, j : j + 3].T)
+        tx, ty = self._tangent[0][sel], self._tangent[1][sel]
+        return contact.slip_speed(vx, vy, tx, ty, spin, dth, self.radius)
+
+    def ball_heights(self, ids: ArrayLike | None = None) -> Array:
+        """(n,) world heights of the ball centres [m]."""
+        return self.qpos[self._ids(ids), self._bq + 1]
+
+    def warnings(self, ids: ArrayLike | None = None) -> NDArray[np.int64]:
+        """(n,) total MuJoCo warnings of each simulation so far."""
+        return self.batch.warning[self._ids(ids), :, 1].sum(axis=1)
 
     # ------------------------------------------------------------------ stepping
-    def update_contact_geometry(self) -> None:
-        """Vectorised closest-rim-point Newton solve and tangent-box poses for all simulations."""
-        cx, cy, _, _ = self._plate_frame()
-        d0, d2 = self._d0, self._d2
-        vt = self._vartheta
-        for _ in range(4):  # warm-started: converges to rounding in 2-3 steps at 1 kHz
-            s, c = np.sin(vt), np.cos(vt)
-            c2, s2 = c * c - s * s, 2 * s * c
-            de, d1, dd = d0 - d2 * c2, 2 * d2 * s2, 4 * d2 * c2
-            ex, ey = de * s - cx, de * c - cy
-            r1x, r1y = d1 * s + de * c, d1 * c - de * s
-            r2x, r2y = (dd - de) * s + 2 * d1 * c, (dd - de) * c - 2 * d1 * s
-            vt = vt - (ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y)
-        self._vartheta = vt
-        s, c = np.sin(vt), np.cos(vt)
-        de = d0 - d2 * (c * c - s * s)
-        d1 = 4 * d2 * s * c
-        tx, ty = d1 * s + de * c, d1 * c - de * s
-        norm = np.hypot(tx, ty)
-        tx, ty = tx / norm, ty / norm
-        half = 0.5 * np.arctan2(ty, tx)
+    def update_contact_geometry(self, ids: ArrayLike | None = None) -> None:
+        """Pose the tangent boxes of the simulations ``ids`` for their current state."""
+        sel = self._ids(ids)
+        th, dth, cx, cy, vx, vy = self._plate_frame(sel)
+        v = contact.closest_rim_angle(self.rim, cx, cy, self._vartheta[sel], VECTOR)
+        x, y, qw, qz, tx, ty, kappa = contact.box_pose(self.rim, v, self._depth, VECTOR)
+        self._vartheta[sel] = v
+        self._tangent[0][sel], self._tangent[1][sel] = tx, ty
+        self._posed_theta[sel] = th
         for body in self._boxes:
-            self.body_pos[:, body, 0] = de * s + self._depth * ty
-            self.body_pos[:, body, 1] = de * c - self._depth * tx
-            self.body_quat[:, body, 0] = np.cos(half)
-            self.body_quat[:, body, 3] = np.sin(half)
+            self.body_pos[sel, body, 0] = x
+            self.body_pos[sel, body, 1] = y
+            self.body_quat[sel, body, 0] = qw
+            self.body_quat[sel, body, 3] = qz
+        if self._impedance_rule is not None:
+            d = contact.impedance(
+                th, dth, cx, cy, vx, vy, tx, ty, kappa, self.radius, self._impedance_rule, VECTOR
+            )
+            self.pair_solimp[sel, :, 0] = d[:, None]
+
+    def world_tangents(self, ids: ArrayLike | None = None) -> tuple[Array, Array]:
+        """World-frame unit rim tangents at the contacts the boxes were last posed for."""
+        sel = self._ids(ids)
+        th = self._posed_theta[sel]
+        tx, ty = self._tangent[0][sel], self._tangent[1][sel]
+        c, s = np.cos(th), np.sin(th)
+        return c * tx - s * ty, s * tx + c * ty
+
+    def advance(self, torques: ArrayLike | None = None, ids: ArrayLike | None = None) -> None:
+        """Apply plate torques (one per simulation of ``ids``) and advance the simulations
+        ``ids`` (default all) one physics step with the boxes as they are posed."""
+        sel = self._ids(ids)
+        if torques is not None:
+            self.ctrl[sel, 0] = torques
+        self.batch.step(None if ids is None else sel)
 
     def step(self, torques: ArrayLike | None = None, ids: ArrayLike | None = None) -> None:
-        """Apply plate torques (nsim,), move the boxes, advance the simulations ``ids``
-        (default all) one step."""
-        if torques is not None:
-            self.ctrl[:, 0] = torques
-        self.update_contact_geometry()
-        self.batch.step(ids)
+        """Pose the boxes, apply plate torques and advance the simulations ``ids`` one step."""
+        self.update_contact_geometry(ids)
+        self.advance(torques, ids)

@@ -1,28 +1,31 @@
-"""The MuJoCo model at run time: loading, tangent contact boxes, state and contact read-out.
+"""One MuJoCo simulation of the robot: tangent contact boxes, state and contact read-out.
 
 :class:`ButterflyMujoco` owns an ``mjModel``/``mjData`` pair of the generated model and provides
 
-* :meth:`~ButterflyMujoco.update_contact_geometry` — before every step, the rim point closest to
-  the ball (in the plate frame) by Newton's method warm-started from the last one, and the pose of
-  each tangent box's body so that the box face is tangent to the exact rim there;
-* :meth:`~ButterflyMujoco.step` — set the plate torque, update the boxes, ``mj_step``;
-* :meth:`~ButterflyMujoco.get_state` / :meth:`~ButterflyMujoco.set_state` — (theta, phi, theta',
-  phi') through named joints and bodies, and the inverse consistent with rolling without slip;
-* :meth:`~ButterflyMujoco.contact_forces` — MuJoCo's contact forces (``mj_contactForce``) summed per
-  plate and expressed in the Frenet frame at the ball as (F_n, F_s).
+* :meth:`~ButterflyMujoco.step` - set the plate torque, move the tangent boxes to the rim point
+  closest to the ball (:mod:`butterfly_mj.mujoco.contact`), ``mj_step``;
+* :meth:`~ButterflyMujoco.get_state` / :meth:`~ButterflyMujoco.set_state` - (theta, phi, theta',
+  phi') through the named joints, and the inverse consistent with rolling without slip;
+* :meth:`~ButterflyMujoco.contact_forces` - MuJoCo's contact forces summed per plate and
+  expressed in the Frenet frame at the ball as (F_n, F_s).
+
+The per-step work runs on Python floats read once per step from cached views of ``qpos`` and
+``qvel`` (numpy's per-call overhead would cost more than the arithmetic); the formulas are those
+the batch runs on arrays.
 
 Example
 -------
 >>> from butterfly_mj.model.params import RobotParams
->>> sim = ButterflyMujoco.from_params(RobotParams())               # doctest: +SKIP
->>> sim.set_state([0.0, 0.0, 0.0, 0.0]); sim.step(0.0)             # doctest: +SKIP
+>>> sim = ButterflyMujoco.from_params(RobotParams())
+>>> sim.set_state([0.0, 0.2, 0.0, 0.0])
+>>> sim.step(0.0)
+>>> [round(float(v), 3) for v in sim.get_state()[:2]]   # the ball starts rolling down
+[-0.0, 0.2]
 """
 
 from __future__ import annotations
 
 import math
-import tempfile
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -31,78 +34,13 @@ from numpy.typing import ArrayLike, NDArray
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
-from butterfly_mj.mujoco import mjcf
+from butterfly_mj.model.xp import SCALAR
+from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco.files import load_model
 
-__all__ = ["ButterflyMujoco", "MujocoModelError", "load_model", "ball_pose_from_state"]
+__all__ = ["ButterflyMujoco"]
 
 Array = NDArray[np.float64]
-TWO_PI = 2.0 * math.pi
-
-
-def ball_pose_from_state(geometry: RimGeometry, radius: float, states: ArrayLike) -> dict:
-    """Ball position, velocity and spin in the world for generalized states (n, 4), in contact
-    and rolling without slip; also the rim angle and the branch of phi (for unwrapping).
-
-    Returns arrays of shape (n,): ``x, y, vx, vy, spin, vartheta, turns``.
-    """
-    x = np.atleast_2d(np.asarray(states, dtype=float))
-    theta, phi, dtheta, dphi = x.T
-    geo = geometry.evaluate(phi)
-    c, s = np.cos(theta), np.sin(theta)
-    rho, tau = geo.rho, geo.tau
-    # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
-    vpx = -dtheta * rho[:, 1] + geo.ds * dphi * tau[:, 0]
-    vpy = dtheta * rho[:, 0] + geo.ds * dphi * tau[:, 1]
-    return {
-        "x": c * rho[:, 0] - s * rho[:, 1],
-        "y": s * rho[:, 0] + c * rho[:, 1],
-        "vx": c * vpx - s * vpy,
-        "vy": s * vpx + c * vpy,
-        "spin": dtheta - geo.ds * dphi / radius,
-        "vartheta": geo.vartheta,
-        "turns": phi - np.arctan2(rho[:, 0], rho[:, 1]),
-    }
-
-
-class MujocoModelError(UserInputError):
-    """MuJoCo rejected a generated model; the message carries MuJoCo's text and the parameters."""
-
-
-def load_model(
-    params: RobotParams,
-    *,
-    model_dir: str | Path | None = None,
-    torque_limit: float | None = None,
-    plates_locked: bool = False,
-    collision: str = "tangent",
-    polygon_pieces: int = 360,
-) -> mujoco.MjModel:
-    """Compile the scene of ``params``: the checked-in model for the defaults, else a fresh one
-    (written to a temporary folder; ``plates_locked`` builds the variant without the hinge)."""
-    default = torque_limit is None and not plates_locked and collision == "tangent"
-    if model_dir is None and params == RobotParams() and default:
-        model_dir = mjcf.DEFAULT_MODEL_DIR
-    if model_dir is not None and (Path(model_dir) / "scene.xml").exists():
-        return _compile(Path(model_dir) / "scene.xml", params)
-    with tempfile.TemporaryDirectory(prefix="butterfly_mj_model_") as tmp:
-        folder = mjcf.write_model(
-            params,
-            Path(tmp) / "butterfly_robot",
-            torque_limit=torque_limit,
-            plates_locked=plates_locked,
-            collision=collision,
-            polygon_pieces=polygon_pieces,
-        )
-        return _compile(folder / "scene.xml", params)
-
-
-def _compile(path: Path, params: RobotParams) -> mujoco.MjModel:
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        raise MujocoModelError(
-            f"MuJoCo rejected the model generated from parameters {params.to_dict()}: {exc}"
-        ) from None
 
 
 class ButterflyMujoco:
@@ -112,7 +50,7 @@ class ButterflyMujoco:
     ----------
     params : RobotParams
     model : mujoco.MjModel
-        A compiled scene from :func:`load_model`.
+        A compiled scene from :func:`~butterfly_mj.mujoco.files.load_model`.
     """
 
     def __init__(self, params: RobotParams, model: mujoco.MjModel) -> None:
@@ -120,113 +58,109 @@ class ButterflyMujoco:
         self.model = model
         self.data = mujoco.MjData(model)
         self.geometry = RimGeometry.from_params(params)
-        self._d0, self._d2 = params.rim_delta0, params.rim_delta2
+        self.rim = params.rim
         self.radius = params.effective_radius
-        m = model
-        # Without a hinge (plates locked) theta and theta' read from two constant zero slots.
-        self.has_hinge = any(m.joint(j).name == "hinge" for j in range(m.njnt))
-        if self.has_hinge:
-            self.hinge_qpos = int(m.jnt_qposadr[m.joint("hinge").id])
-            self.hinge_dof = int(m.jnt_dofadr[m.joint("hinge").id])
-            self.actuator = m.actuator("plate_torque").id
-        else:
-            self.hinge_qpos = self.hinge_dof = self.actuator = -1
-        ball_joint = m.joint("ball").id
-        self.ball_qpos = int(m.jnt_qposadr[ball_joint])
-        self.ball_dof = int(m.jnt_dofadr[ball_joint])
+        m, d = model, self.data
+        names = {m.joint(j).name for j in range(m.njnt)}
+        # Without a hinge (plates locked) theta and theta' are zero.
+        self.has_hinge = "hinge" in names
+        self.hinge_qpos = int(m.joint("hinge").qposadr[0]) if self.has_hinge else -1
+        self.hinge_dof = int(m.joint("hinge").dofadr[0]) if self.has_hinge else -1
+        self.actuator = m.actuator("plate_torque").id if self.has_hinge else -1
+        self.ball_qpos = int(m.joint("ball").qposadr[0])
+        self.ball_dof = int(m.joint("ball").dofadr[0])
         self.ball_body = m.body("ball").id
         self.plates_body = m.body("plates").id
-        body_names = {m.body(b).name for b in range(m.nbody)}
-        self.tangent_boxes = "contact_front" in body_names
+        self.ball_geom = m.geom("ball").id
+        self.glue = m.equality("glue").id
+        bodies = {m.body(b).name for b in range(m.nbody)}
+        self.tangent_boxes = "contact_front" in bodies
+        self._box_pos: list[Array] = []
+        self._box_quat: list[Array] = []
+        self.box_bodies: tuple[int, ...] = ()
+        self.box_geoms: tuple[int, ...] = ()
+        self.box_depth = 0.0
         if self.tangent_boxes:
             self.box_bodies = (m.body("contact_front").id, m.body("contact_back").id)
             self.box_geoms = (m.geom("edge_front").id, m.geom("edge_back").id)
-            self._box_depth = float(m.geom_size[self.box_geoms[0], 1])
-            self._box_z = (
-                float(m.body_pos[self.box_bodies[0], 2]),
-                float(m.body_pos[self.box_bodies[1], 2]),
-            )
-        self.ball_geom = m.geom("ball").id
-        self.glue = m.equality("glue").id
-        self._vartheta = 0.0  # warm start of the closest-rim-point search
-        self._phi_turns = 0.0  # unwrapping of phi
-        self._last_phi = 0.0
+            self.box_depth = float(m.geom("edge_front").size[1])
+            # Live row views of the model's body poses: written in place every step.
+            self._box_pos = [m.body_pos[b] for b in self.box_bodies]
+            self._box_quat = [m.body_quat[b] for b in self.box_bodies]
+        # The step's contact impedance (the model's butterfly_impedance numeric; see
+        # contact.impedance): solimp dmin of each ball-box pair, rewritten every step.
+        self._impedance_rule = contact.impedance_rule(m, params.g)
+        self._solimp = [m.pair_solimp[i] for i in range(m.npair)]
+        # Live views of the state: read as floats once per step.
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._ctrl = d.ctrl
+        self._warnings = d.warning.number
         # z of each geom in its plate (front plate at z > 0), for the per-plate force split
-        self._geom_side_z = (m.geom_pos[:, 2] + m.body_pos[m.geom_bodyid, 2]).tolist()
-
-    def _theta(self) -> float:
-        return float(self.data.qpos[self.hinge_qpos]) if self.has_hinge else 0.0
-
-    def _dtheta(self) -> float:
-        return float(self.data.qvel[self.hinge_dof]) if self.has_hinge else 0.0
+        self._geom_front = (m.geom_pos[:, 2] + m.body_pos[m.geom_bodyid, 2] >= 0).tolist()
+        self._vartheta = 0.0  # warm start of the closest-rim-point search
+        self._turns = 0.0  # unwrapping of phi
+        self._last_phi = 0.0
+        self._tangent = (1.0, 0.0)  # unit rim tangent at the posed contact, plate frame
+        self._posed_theta = 0.0  # plate angle of the state the boxes were posed for
 
     @classmethod
-    def from_params(cls, params: RobotParams, **kwargs) -> ButterflyMujoco:
-        return cls(params, load_model(params, **kwargs))
+    def from_params(cls, params: RobotParams, **variant) -> ButterflyMujoco:
+        """Load the model of ``params`` (``variant``: options of
+        :func:`~butterfly_mj.mujoco.files.load_model`)."""
+        return cls(params, load_model(params, **variant))
+
+    # ------------------------------------------------------------------ floats of the state
+    def _floats(self) -> tuple[float, float, float, float, float, float]:
+        """(theta, theta', x, y, vx, vy) of the plates and the ball centre (world), as floats."""
+        q, v = self._qpos.tolist(), self._qvel.tolist()
+        i, j = self.ball_qpos, self.ball_dof
+        if self.has_hinge:
+            th, dth = q[self.hinge_qpos], v[self.hinge_dof]
+        else:
+            th = dth = 0.0
+        return th, dth, q[i], q[i + 1], v[j], v[j + 1]
+
+    def _plate_frame(self) -> tuple[float, float, float, float, float, float]:
+        """(theta, theta', cx, cy, vx, vy): ball centre and velocity in the plate frame."""
+        th, dth, px, py, vx, vy = self._floats()
+        return th, dth, *contact.plate_frame(th, dth, px, py, vx, vy, SCALAR)
 
     # ------------------------------------------------------------------ contact geometry
-    def _closest_rim_angle(self, cx: float, cy: float) -> float:
-        """Rim angle of the rim point closest to (cx, cy) in the plate frame (Newton on
-        (r - c) . r' = 0). Hand-written scalar code: this runs before every step, where numpy's
-        per-call overhead would dominate."""
-        d0, d2 = self._d0, self._d2
-        vt = self._vartheta
-        for _ in range(8):
-            s, c = math.sin(vt), math.cos(vt)
-            s2, c2 = 2 * s * c, c * c - s * s
-            de = d0 - d2 * c2
-            d1 = 2 * d2 * s2
-            dd = 4 * d2 * c2
-            rx, ry = de * s, de * c
-            r1x, r1y = d1 * s + de * c, d1 * c - de * s
-            r2x, r2y = (dd - de) * s + 2 * d1 * c, (dd - de) * c - 2 * d1 * s
-            ex, ey = rx - cx, ry - cy
-            f = ex * r1x + ey * r1y
-            df = r1x * r1x + r1y * r1y + ex * r2x + ey * r2y
-            step = f / df
-            vt -= step
-            if abs(step) < 1e-13:
-                break
-        self._vartheta = vt
-        return vt
-
-    def _rim_point_tangent(self, vt: float) -> tuple[float, float, float, float]:
-        """Rim point (x, y) and unit tangent (tx, ty) at rim angle ``vt``, plate frame."""
-        sv, cv = math.sin(vt), math.cos(vt)
-        de = self._d0 - self._d2 * (cv * cv - sv * sv)
-        d1 = 4 * self._d2 * sv * cv
-        tx, ty = d1 * sv + de * cv, d1 * cv - de * sv
-        norm = math.hypot(tx, ty)
-        return de * sv, de * cv, tx / norm, ty / norm
-
     def update_contact_geometry(self) -> None:
-        """Find the rim point closest to the ball (plate frame) and move both tangent boxes there
-        (only the closest point is updated for a static polygonal decomposition)."""
-        m, d = self.model, self.data
-        th = self._theta()
-        bx, by = d.qpos[self.ball_qpos], d.qpos[self.ball_qpos + 1]
-        c, s = math.cos(th), math.sin(th)
-        cx, cy = c * bx + s * by, -s * bx + c * by  # ball centre in the plate frame
-        vt = self._closest_rim_angle(cx, cy)
-        if not self.tangent_boxes:
-            return
-        rx, ry, tx, ty = self._rim_point_tangent(vt)
-        # box centre one half-depth inside the rim, along -n_out = (ty, -tx)
-        px, py = rx + self._box_depth * ty, ry - self._box_depth * tx
-        half = 0.5 * math.atan2(ty, tx)
-        qw, qz = math.cos(half), math.sin(half)
-        for body, z in zip(self.box_bodies, self._box_z, strict=True):
-            m.body_pos[body, 0] = px
-            m.body_pos[body, 1] = py
-            m.body_pos[body, 2] = z
-            m.body_quat[body, 0] = qw
-            m.body_quat[body, 3] = qz
+        """Move both tangent boxes to the rim point closest to the ball (plate frame) and set
+        the step's contact impedance."""
+        self._pose_boxes(*self._plate_frame())
+
+    def _pose_boxes(
+        self, theta: float, dtheta: float, cx: float, cy: float, vx: float, vy: float
+    ) -> None:
+        """Pose the boxes for the plate-frame ball state (see :func:`contact.plate_frame`) at
+        plate angle ``theta``; the tangent and angle are kept for projecting the forces MuJoCo
+        solves at this state."""
+        rim = self.rim
+        v = contact.closest_rim_angle(rim, cx, cy, self._vartheta, SCALAR)
+        x, y, qw, qz, tx, ty, kappa = contact.box_pose(rim, v, self.box_depth, SCALAR)
+        self._vartheta = v
+        self._tangent = (tx, ty)
+        self._posed_theta = theta
+        for pos, quat in zip(self._box_pos, self._box_quat, strict=True):
+            pos[0] = x
+            pos[1] = y
+            quat[0] = qw
+            quat[3] = qz
+        if self._impedance_rule is not None:
+            d = contact.impedance(
+                theta, dtheta, cx, cy, vx, vy, tx, ty, kappa, self.radius,
+                self._impedance_rule, SCALAR,
+            )  # fmt: skip
+            for row in self._solimp:
+                row[0] = d
 
     # ------------------------------------------------------------------ stepping
     def step(self, torque: float = 0.0) -> None:
         """Apply the plate torque [N m], update the contact boxes, advance one time step."""
         if self.has_hinge:
-            self.data.ctrl[self.actuator] = torque
+            self._ctrl[self.actuator] = torque
         self.update_contact_geometry()
         mujoco.mj_step(self.model, self.data)
 
@@ -236,54 +170,45 @@ class ButterflyMujoco:
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ state
-    def _plate_frame_floats(self) -> tuple[float, float, float, float]:
-        """(cx, cy, vx, vy): ball centre and its velocity relative to the plates, in the plate
-        frame, as Python floats (hot path: no numpy temporaries)."""
-        d = self.data
-        th, dth = self._theta(), self._dtheta()
-        i, j = self.ball_qpos, self.ball_dof
-        px, py = d.qpos[i], d.qpos[i + 1]
-        rvx, rvy = d.qvel[j] + dth * py, d.qvel[j + 1] - dth * px  # v - theta' k x p
-        c, s = math.cos(th), math.sin(th)
-        return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
-
     def get_state(self) -> Array:
         """(theta, phi, theta', phi') of the current MuJoCo state; phi is unwrapped."""
-        cx, cy, vx, vy = self._plate_frame_floats()
-        raw = math.atan2(cx, cy)
-        # Unwrap against the last reading so phi grows continuously past 2 pi.
-        jump = raw + self._phi_turns - self._last_phi
-        self._phi_turns -= TWO_PI * round(jump / TWO_PI)
-        phi = raw + self._phi_turns
+        return np.array(self.read_state())
+
+    def read_state(self) -> tuple[float, float, float, float]:
+        """:meth:`get_state` as a tuple of floats (the hot path's form)."""
+        th, dth, cx, cy, vx, vy = self._plate_frame()
+        phi, dphi, self._turns = contact.ball_angle(
+            cx, cy, vx, vy, self._turns, self._last_phi, SCALAR
+        )
         self._last_phi = phi
-        dphi = (vx * cy - vy * cx) / (cx * cx + cy * cy)
-        return np.array([self._theta(), phi, self._dtheta(), dphi])
+        return th, phi, dth, dphi
 
     def ball_spin(self) -> float:
         """Ball angular velocity about the hinge axis, world frame [rad/s].
 
         From qvel (the free joint's angular velocity is in the body frame) rather than cvel,
-        which after mj_step still holds the velocity of the step's start: the z row of the
-        body's rotation matrix times the body-frame angular velocity."""
-        d = self.data
-        w, x, y, z = d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7]
-        j = self.ball_dof + 3
-        return float(
-            2 * (x * z - w * y) * d.qvel[j]
-            + 2 * (y * z + w * x) * d.qvel[j + 1]
-            + (1 - 2 * (x * x + y * y)) * d.qvel[j + 2]
-        )
+        which after mj_step still holds the velocity of the step's start."""
+        q, v = self._qpos.tolist(), self._qvel.tolist()
+        i, j = self.ball_qpos + 3, self.ball_dof + 3
+        return contact.ball_spin(*q[i : i + 4], *v[j : j + 3])
 
     def ball_z(self) -> float:
         """Out-of-plane position of the ball centre [m] (0: centred between the plates)."""
-        return float(self.data.qpos[self.ball_qpos + 2])
+        return float(self._qpos[self.ball_qpos + 2])
+
+    def ball_height(self) -> float:
+        """World height of the ball centre [m]."""
+        return float(self._qpos[self.ball_qpos + 1])
 
     def set_state(self, state: ArrayLike) -> None:
         """Set MuJoCo's state from (theta, phi, theta', phi'), rolling without slip, in contact."""
-        theta, phi, dtheta, dphi = (float(v) for v in np.asarray(state, dtype=float))
+        x = np.asarray(state, dtype=float)
+        if x.shape != (4,) or not np.all(np.isfinite(x)):
+            raise UserInputError(f"state: expected 4 finite numbers, got {state!r}")
+        theta, phi, dtheta, _ = x.tolist()
         pose = {
             k: float(v[0])
-            for k, v in ball_pose_from_state(self.geometry, self.radius, [state]).items()
+            for k, v in contact.ball_pose_from_state(self.geometry, self.radius, x[None]).items()
         }
         d = self.data
         mujoco.mj_resetData(self.model, d)
@@ -291,25 +216,17 @@ class ButterflyMujoco:
             d.qpos[self.hinge_qpos] = theta
             d.qvel[self.hinge_dof] = dtheta
         elif theta != 0.0 or dtheta != 0.0:
-            raise ValueError("state: the plates are locked at theta = 0 in this model")
-        d.qpos[self.ball_qpos : self.ball_qpos + 3] = [pose["x"], pose["y"], 0.0]
-        d.qpos[self.ball_qpos + 3 : self.ball_qpos + 7] = [1.0, 0.0, 0.0, 0.0]
-        d.qvel[self.ball_dof : self.ball_dof + 3] = [pose["vx"], pose["vy"], 0.0]
+            raise UserInputError("state: the plates are locked at theta = 0 in this model")
+        i, j = self.ball_qpos, self.ball_dof
+        d.qpos[i : i + 7] = [pose["x"], pose["y"], 0.0, 1.0, 0.0, 0.0, 0.0]
         # Free-joint angular velocity is in the body frame (identity orientation here).
-        d.qvel[self.ball_dof + 3 : self.ball_dof + 6] = [0.0, 0.0, pose["spin"]]
+        d.qvel[j : j + 6] = [pose["vx"], pose["vy"], 0.0, 0.0, 0.0, pose["spin"]]
         self._vartheta = pose["vartheta"]
-        self._phi_turns = pose["turns"]
+        self._turns = pose["turns"]
         self._last_phi = phi
         self.forward()
 
     # ------------------------------------------------------------------ forces
-    def _frenet_world(self) -> tuple[float, float]:
-        """World-frame unit tangent at the current closest rim point."""
-        th = self._theta()
-        c, s = math.cos(th), math.sin(th)
-        _, _, tx, ty = self._rim_point_tangent(self._vartheta)
-        return c * tx - s * ty, s * tx + c * ty
-
     def contact_forces_per_plate(self) -> tuple[float, float, float, float, int]:
         """(F_n front, F_n back, F_s front, F_s back, number of contacts) [N].
 
@@ -319,37 +236,46 @@ class ButterflyMujoco:
         rows are the normal and two tangents; with elliptic cones the efc forces are exactly
         these components), read from ``efc_force`` in one pass over the contacts, and sign-flipped
         where the ball is geom1. The forces are those the last mj_step solved, i.e. of the state
-        before that step.
+        before that step, so they are projected with the plate angle and rim tangent of that
+        state (the ones the boxes were posed with). A contact MuJoCo excluded from the solver
+        (``efc_address`` -1, e.g. at distance exactly 0) carries no force.
         """
         d = self.data
         n = d.ncon
         if n == 0:
             return 0.0, 0.0, 0.0, 0.0, 0
         con = d.contact
-        geoms = con.geom[:n].tolist()
-        addresses = con.efc_address[:n].tolist()
-        frames = con.frame[:n].tolist()
         efc = d.efc_force
-        wtx, wty = self._frenet_world()
+        th = self._posed_theta
+        c, s = math.cos(th), math.sin(th)
+        tx, ty = self._tangent
+        wtx, wty = c * tx - s * ty, s * tx + c * ty  # world tangent
         fn = [0.0, 0.0]
         fs = [0.0, 0.0]
         count = 0
         ball = self.ball_geom
-        for (g1, g2), adr, fr in zip(geoms, addresses, frames, strict=True):
+        for (g1, g2), adr, fr in zip(
+            con.geom[:n].tolist(),
+            con.efc_address[:n].tolist(),
+            con.frame[:n].tolist(),
+            strict=True,
+        ):
             if g1 == ball:
                 other, sign = g2, -1.0
             elif g2 == ball:
                 other, sign = g1, 1.0
             else:
                 continue
+            count += 1
+            if adr < 0:
+                continue
             f0, f1, f2 = efc[adr], efc[adr + 1], efc[adr + 2]
             # world force = frame^T f (rows of frame: normal, t1, t2); in-plane part only
             fx = sign * (fr[0] * f0 + fr[3] * f1 + fr[6] * f2)
             fy = sign * (fr[1] * f0 + fr[4] * f1 + fr[7] * f2)
-            side = 0 if self._geom_side_z[other] >= 0 else 1
+            side = 0 if self._geom_front[other] else 1
             fs[side] += fx * wtx + fy * wty
             fn[side] += -fx * wty + fy * wtx  # n_out = k x tau
-            count += 1
         return fn[0], fn[1], fs[0], fs[1], count
 
     def contact_forces(self) -> tuple[float, float, int]:
@@ -358,11 +284,12 @@ class ButterflyMujoco:
         return fn0 + fn1, fs0 + fs1, count
 
     def slip_speed(self) -> float:
-        """Tangential speed of the ball's contact point relative to the plates [m/s]."""
-        _, _, vx, vy = self._plate_frame_floats()
-        _, _, tx, ty = self._rim_point_tangent(self._vartheta)
-        s_dot = vx * tx + vy * ty
-        return abs(s_dot + self.radius * (self.ball_spin() - self._dtheta()))
+        """Tangential speed of the ball's contact point relative to the plates [m/s], along the
+        rim tangent at the point closest to the ball now."""
+        _, dth, cx, cy, vx, vy = self._plate_frame()
+        v = contact.closest_rim_angle(self.rim, cx, cy, self._vartheta, SCALAR)
+        tx, ty = contact.box_pose(self.rim, v, 0.0, SCALAR)[4:6]
+        return contact.slip_speed(vx, vy, tx, ty, self.ball_spin(), dth, self.radius)
 
     def energy(self) -> float:
         """Kinetic plus potential energy of plates and ball [J], MuJoCo's own accounting of the
@@ -373,4 +300,4 @@ class ButterflyMujoco:
 
     def warnings(self) -> int:
         """Total number of MuJoCo warnings raised so far."""
-        return int(sum(w.number for w in self.data.warning))
+        return int(sum(self._warnings.tolist()))

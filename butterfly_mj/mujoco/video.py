@@ -5,18 +5,28 @@ Frames come from ``mujoco.Renderer`` on a scene camera (headless: the package se
 carries the time, phi and F_n, and a small phase portrait (phi mod 2 pi, phi') with the planned
 orbit in grey and the motion so far in colour. Frames are written with ``cv2.VideoWriter`` and the
 ``mp4v`` codec, which needs no system ffmpeg (browsers may not play it; re-encode to H.264 with
-imageio-ffmpeg if needed). The file is written to a temporary name and renamed when complete.
+imageio-ffmpeg if needed). A video that is interrupted is deleted; write it through
+:class:`butterfly_mj.io.Outputs` to publish it only with the other results.
 
 Example
 -------
->>> with EpisodeVideo(sim.model, "renders/demo.mp4", fps=30) as video:    # doctest: +SKIP
-...     run_episode(sim, ctrl, x0, cfg, frame_callback=video.frame, frame_interval_s=1 / 30)
+>>> import tempfile
+>>> from pathlib import Path
+>>> from butterfly_mj.model.params import RobotParams
+>>> from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+>>> from butterfly_mj.mujoco.runtime import ButterflyMujoco
+>>> sim = ButterflyMujoco.from_params(RobotParams())
+>>> path = Path(tempfile.mkdtemp()) / "rest.mp4"
+>>> with EpisodeVideo(sim.model, path, fps=10, width=160, height=120) as video:
+...     log = run_episode(sim, lambda x: 0.0, [0.0, 0.3, 0.0, 0.0], EpisodeConfig(duration=0.5),
+...                       frame_callback=video.frame, frame_interval_s=0.1)
+>>> video.frames
+5
 """
 
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import cv2
@@ -74,15 +84,13 @@ class EpisodeVideo:
         if camera not in names:
             raise UserInputError(f"--camera: {camera!r} is not a scene camera ({names})")
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.stem}.partial{self.path.suffix}")
         self.fps, self.width, self.height, self.camera = fps, width, height, camera
-        self._renderer = mujoco.Renderer(model, height, width)
         self._writer = cv2.VideoWriter(
-            str(self._tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height)
+            str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height)
         )
         if not self._writer.isOpened():
             raise UserInputError(f"--video {path}: OpenCV cannot write an mp4 file there")
+        self._renderer = mujoco.Renderer(model, height, width)
         self.frames = 0
         self._trail: list[list[tuple[int, int]]] = []
         self._inset = self._make_inset(orbit_phi, orbit_phidot)
@@ -152,22 +160,14 @@ class EpisodeVideo:
         self.frames += 1
 
     def close(self) -> None:
-        """Finish the file and move it into place."""
+        """Finish the file."""
         self._writer.release()
         self._renderer.close()
-        if self.frames and self._tmp.exists():
-            os.replace(self._tmp, self.path)
-        elif self._tmp.exists():
-            self._tmp.unlink()
 
     def __enter__(self) -> EpisodeVideo:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
         if exc_type is not None:
-            self._writer.release()
-            self._renderer.close()
-            if self._tmp.exists():
-                self._tmp.unlink()
-        else:
-            self.close()
+            self.path.unlink(missing_ok=True)  # a partial video is no result

@@ -23,18 +23,16 @@ import numpy as np
 from scipy.optimize import minimize
 from tqdm import tqdm
 
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
-from butterfly_mj.planning.orbit import (
-    FeasibilityError,
-    ReducedDynamics,
-    ZeroDynamics,
-    orbit_feasibility,
-    plan_orbit,
-)
-from butterfly_mj.planning.vhc import make_vhc
+from butterfly_mj.planning.feasibility import orbit_feasibility
+from butterfly_mj.planning.orbit import plan_orbit
+from butterfly_mj.planning.presets import FAMILIES, make_vhc
+from butterfly_mj.planning.reduced import FeasibilityError, ReducedDynamics, ZeroDynamics
 
-__all__ = ["DesignSettings", "Candidate", "evaluate_candidate", "design_orbit"]
+__all__ = ["DesignSettings", "Candidate", "evaluate_candidate", "design_orbit", "format_table"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -43,24 +41,25 @@ TWO_PI = 2.0 * np.pi
 class DesignSettings:
     """Constraints and search options of :func:`design_orbit`."""
 
-    min_margin: float = 0.25
-    phidot_floor: float = 0.5
-    fn_min_over_mg: float = 0.5
-    friction_max: float = 0.3
-    families: tuple[str, ...] = ("report", "surov2015")
+    min_margin: float = setting(0.25, "separatrix margin (H - H_sep)/(H_sep - min J)", lo=0, hi=10)
+    phidot_floor: float = setting(0.5, "smallest phi' on the orbit [rad/s]", lo=0, hi=20)
+    fn_min_over_mg: float = setting(0.5, "bound on F_n [m g]", lo=0, hi=10, flag="--fn-min")
+    friction_max: float = setting(0.3, "bound on |F_s|/F_n", lo=0, hi=10)
+    families: tuple[str, ...] = FAMILIES
     report_a: tuple[float, float, int] = (-0.8, 0.2, 21)
     report_b: tuple[float, float, int] = (-0.25, 0.1, 15)
     surov_a: tuple[float, float, int] = (-0.1, 0.1, 21)
     n_grid: int = 512
 
     def __post_init__(self) -> None:
-        for name in ("min_margin", "phidot_floor", "fn_min_over_mg", "friction_max"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be non-negative and finite, got {value!r}")
+        check(self)
+        if isinstance(self.families, str):
+            object.__setattr__(self, "families", tuple(self.families.split(",")))
         for fam in self.families:
-            if fam not in ("report", "surov2015"):
-                raise ValueError(f"families: unknown family {fam!r} (report, surov2015)")
+            if fam not in FAMILIES:
+                raise UserInputError(
+                    f"--families: unknown family {fam!r} (known: {', '.join(FAMILIES)})"
+                )
 
 
 @dataclasses.dataclass
@@ -202,3 +201,19 @@ def design_orbit(
         if refined.feasible and refined.phidot_max <= best.phidot_max:
             best = refined
     return best, table
+
+
+def format_table(candidates: list[Candidate], mg: float) -> str:
+    """A text table of candidates (the first row is usually the refined optimum)."""
+    lines = [
+        f"{'family':<10} {'a':>9} {'b':>7} {'phidot0':>8} {'T [s]':>7} {'max':>7} {'min':>6}"
+        f" {'Fn/mg':>6} {'|Fs|/Fn':>7}  verdict"
+    ]
+    for c in candidates:
+        verdict = "ok" if c.feasible else c.reason
+        lines.append(
+            f"{c.family:<10} {c.a:9.5f} {c.b:7.4f} {c.phidot0:8.4f} {c.period_s:7.3f}"
+            f" {c.phidot_max:7.4f} {c.phidot_min:6.3f} {c.Fn_min_N / mg:6.3f}"
+            f" {c.friction_ratio_max:7.3f}  {verdict}"
+        )
+    return "\n".join(lines)

@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.planning.reduced import ReducedDynamics
+from butterfly_mj.planning.vhc import ReportFamily
 
-from butterfly_mj.model.params import RobotParams  # noqa: E402
-from butterfly_mj.planning.orbit import PeriodicOrbit, ReducedDynamics  # noqa: E402
-from butterfly_mj.planning.vhc import ReportFamily  # noqa: E402
-
-__all__ = ["alpha_scan", "plot_alpha_scan", "plot_phase_portrait", "plot_feasibility"]
+__all__ = [
+    "alpha_scan",
+    "plot_alpha_scan",
+    "plot_phase_portrait",
+    "plot_feasibility",
+    "plan_figures",
+]
 
 TWO_PI = 2 * np.pi
 
@@ -35,6 +38,8 @@ def alpha_scan(
 
 def plot_alpha_scan(params: RobotParams, *, mark: tuple[float, float] | None = None):
     """Figure 3.2: which (a, b) satisfy condition 3.7."""
+    import matplotlib.pyplot as plt
+
     a_values = np.linspace(-1.0, 1.0, 41)
     b_values = np.linspace(-0.4, 0.4, 33)
     ok = alpha_scan(params, a_values, b_values)
@@ -56,6 +61,8 @@ def plot_alpha_scan(params: RobotParams, *, mark: tuple[float, float] | None = N
 
 def plot_phase_portrait(orbit: PeriodicOrbit, *, vmax: float | None = None):
     """Figure 3.3: the VHC and the phase portrait (level sets of H) with the orbit in red."""
+    import matplotlib.pyplot as plt
+
     zero, reduced = orbit.zero, orbit.reduced
     vmax = vmax or 1.6 * orbit.phidot_max
     phi = np.linspace(0.0, TWO_PI, 400)
@@ -86,6 +93,8 @@ def plot_phase_portrait(orbit: PeriodicOrbit, *, vmax: float | None = None):
 
 def plot_feasibility(orbit: PeriodicOrbit, feas: dict, mg: float):
     """Contact forces and the invariance torque along the orbit."""
+    import matplotlib.pyplot as plt
+
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
     phi = feas["phi"]
     ax1.plot(phi, feas["Fn"] / mg, label="F_n / m g")
@@ -96,3 +105,17 @@ def plot_feasibility(orbit: PeriodicOrbit, feas: dict, mg: float):
     ax2.plot(phi, feas["u"] * 1e3)
     ax2.set(xlabel="phi [rad]", ylabel="u [mN m]", title="torque keeping the VHC invariant")
     return fig
+
+
+def plan_figures(orbit: PeriodicOrbit, vhc: dict) -> dict:
+    """The figures of ``butterfly-mj plan --plot DIR``, by file name (each drawn on demand)."""
+    from butterfly_mj.planning.feasibility import orbit_feasibility
+
+    params = orbit.reduced.params
+    mark = (vhc.get("a", 0.0), vhc.get("b", 0.0)) if vhc["family"] == "report" else None
+    mg = params.m * params.g
+    return {
+        "phase_portrait.png": lambda: plot_phase_portrait(orbit),
+        "feasibility.png": lambda: plot_feasibility(orbit, orbit_feasibility(orbit), mg),
+        "alpha_scan.png": lambda: plot_alpha_scan(params, mark=mark),
+    }

@@ -19,9 +19,7 @@ Families
 :class:`CallableVHC`
     A user-supplied function returning (Theta, Theta', Theta'').
 
-Presets (:data:`PRESETS`): ``report`` (a = 0.585, b = 0.105, phi0 = 0, phidot0 = 1.9, infeasible
-with the physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975) and ``designed``
-(the result of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`).
+Named orbits built from these families are in :mod:`butterfly_mj.planning.presets`.
 """
 
 from __future__ import annotations
@@ -41,9 +39,6 @@ __all__ = [
     "Surov2015",
     "FourierFamily",
     "CallableVHC",
-    "Preset",
-    "PRESETS",
-    "make_vhc",
 ]
 
 Array = NDArray[np.float64]
@@ -165,52 +160,3 @@ class CallableVHC:
 
     def describe(self) -> dict[str, Any]:
         return {"family": "callable", "name": self.name}
-
-
-@dataclasses.dataclass(frozen=True)
-class Preset:
-    """A named VHC with the initial condition of its orbit."""
-
-    name: str
-    family: str  # "report" or "surov2015"
-    a: float
-    b: float
-    phi0: float
-    phidot0: float
-    note: str
-
-
-PRESETS: dict[str, Preset] = {
-    "report": Preset(
-        "report",
-        "report",
-        0.585,
-        0.105,
-        0.0,
-        1.9,
-        "the report's eq. 3.13-3.14; violates condition 3.7 with the physical rolling radius",
-    ),
-    "surov2015": Preset(
-        "surov2015", "surov2015", -0.03, 0.0, 0.0, 0.975, "Surov et al., ICRA 2015 (eq. 3.10)"
-    ),
-    # Found by `butterfly-mj design` with its defaults (margin 0.25, floor 0.5 rad/s,
-    # F_n >= 0.5 m g, |F_s|/F_n <= 0.3); the report's own family cannot beat surov2015 there.
-    "designed": Preset(
-        "designed",
-        "surov2015",
-        -0.0082178,
-        0.0,
-        0.0,
-        0.50002,
-        "butterfly-mj design: the slowest rotation meeting the default margins",
-    ),
-}
-
-
-def make_vhc(family: str, a: float, b: float, geometry: RimGeometry) -> VHC:
-    """Build a VHC of a named family."""
-    if family == "report":
-        return ReportFamily(a, b)
-    if family == "surov2015":
-        return Surov2015(a, geometry)
-    raise ValueError(f"family: expected 'report' or 'surov2015', got {family!r}")

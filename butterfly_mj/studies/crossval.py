@@ -7,8 +7,8 @@ constrained excessive-coordinate model evaluated on the same MuJoCo states and t
 runs the analytic closed loop (the constrained model under the same controller) from the same
 state for one period and compares phi.
 
-The controller is any callable of :mod:`butterfly_mj.mujoco.episode`'s protocol; this module does not import
-:mod:`controllers`.
+The controller is any callable of :mod:`butterfly_mj.mujoco.episode`'s protocol; this module
+does not import :mod:`controllers`.
 """
 
 from __future__ import annotations
@@ -19,13 +19,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 
+from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel
-from butterfly_mj.mujoco.episode import EpisodeConfig, EpisodeLog, run_episode
+from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
-__all__ = ["cross_validate", "moving_mean", "plot_crossval"]
+__all__ = ["cross_validate", "moving_mean", "plot_crossval", "crossval_report"]
 
 Array = NDArray[np.float64]
 
@@ -109,9 +111,6 @@ def cross_validate(
 
 def plot_crossval(series: dict[str, Array], mg: float):
     """Both forces and their difference, and the one-period phi comparison."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=False, constrained_layout=True)
@@ -136,3 +135,14 @@ def plot_crossval(series: dict[str, Array], mg: float):
         title="closed loops from the same state, one period",
     )
     return fig
+
+
+def crossval_report(
+    sim: ButterflyMujoco, controller, orbit: PeriodicOrbit, **kwargs: Any
+) -> Report:
+    """The ``butterfly-mj crossval`` report (``kwargs`` of :func:`cross_validate`)."""
+    summary, _, series = cross_validate(sim, controller, orbit, **kwargs)
+    source = getattr(controller, "source", None)
+    summary = {**summary, "orbit": orbit.describe(), "gains_source": source}
+    figure = lambda: plot_crossval(series, sim.params.m * sim.params.g)  # noqa: E731
+    return Report("crossval", summary, {"crossval_forces.png": figure})

@@ -2,13 +2,14 @@
 
 The report's grid: phi0 in {-pi/2, -pi/4, 0, pi/4, pi/2} and 11 values each of theta0 in
 [-pi, pi], phi0' in [-10, 10] and theta0' in [-10, 10] rad/s (6655 initial states, 10 s each). Every
-initial state is simulated in MuJoCo under the controller (in batches of ``mujoco.batch``); it
-counts as *attracted* when the ball never lost contact for more than 20 ms, the motion stayed
-finite, and the transverse coordinates over the last second stayed below ``tol``.
+initial state is simulated in MuJoCo under the controller (batched,
+:func:`butterfly_mj.mujoco.sweep.run_sweep`) and judged by the rule of single episodes
+(:class:`~butterfly_mj.mujoco.termination.Termination`): *attracted* when it neither diverged,
+slipped, lost contact for more than 20 ms nor dropped the ball, and the transverse norm over the
+last second stayed below ``tol``.
 
-The initial states are generalized states with the ball in contact and rolling
-(:meth:`butterfly_mj.mujoco.batch.BatchRunner.set_states`); a state whose ball must leave the plates at
-once simply fails.
+The initial states are generalized states with the ball in contact and rolling; a state whose
+ball must leave the plates at once simply fails.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.mujoco.batch import BatchRunner
+from butterfly_mj.io import Outputs, Report
+from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.mujoco.sweep import SweepResult, run_sweep
 
-__all__ = ["ROAResult", "report_grid", "sweep", "plot_roa"]
+__all__ = ["ROAResult", "report_grid", "sweep", "plot_roa", "roa_report"]
 
 Array = NDArray[np.float64]
 REPORT_PHI0 = (-np.pi / 2, -np.pi / 4, 0.0, np.pi / 4, np.pi / 2)
@@ -46,95 +49,61 @@ def report_grid(
 
 @dataclasses.dataclass
 class ROAResult:
-    """Outcome per initial state (arrays of length n)."""
+    """Outcome per initial state: the sweep's verdicts and metrics."""
 
-    states: Array
-    attracted: NDArray[np.bool_]
-    lost_contact: NDArray[np.bool_]
-    diverged: NDArray[np.bool_]
-    final_transverse_norm: Array
+    sweep: SweepResult
+
+    @property
+    def states(self) -> Array:
+        return self.sweep.states
+
+    @property
+    def attracted(self) -> NDArray[np.bool_]:
+        return self.sweep.attracted
+
+    @property
+    def final_transverse_norm(self) -> Array:
+        return self.sweep.transverse_norm_final
 
     def summary(self) -> dict:
         phi0 = np.round(self.states[:, 1], 9)
         per_phi0 = {f"{p:.4f}": float(np.mean(self.attracted[phi0 == p])) for p in np.unique(phi0)}
         rest = np.all(np.abs(self.states) < 1e-12, axis=1)
+        counts = self.sweep.counts()
         return {
             "n_initial": int(self.states.shape[0]),
-            "n_attracted": int(self.attracted.sum()),
+            "n_attracted": counts["attracted"],
             "attracted_fraction": float(self.attracted.mean()),
             "attracted_fraction_per_phi0": per_phi0,
             "rest_attracted": bool(self.attracted[rest].all()) if rest.any() else None,
-            "n_lost_contact": int(self.lost_contact.sum()),
-            "n_diverged": int(self.diverged.sum()),
+            "n_lost_contact": counts["lost_contact"] + counts["ball_fell"],
+            "n_diverged": counts["diverged"],
+            "verdicts": counts,
+            "episode_steps_simulated": self.sweep.physics_steps,
         }
 
 
 def sweep(
-    runner_factory: Callable[[int], BatchRunner],
+    params,
+    model,
     controller,
     states: Array,
     *,
-    duration: float = 10.0,
-    tol: float = 0.05,
+    config: EpisodeConfig | None = None,
     batch_size: int = 1024,
-    lost_contact_s: float = 0.02,
-    settle_s: float = 0.005,
     progress: Callable[[int], None] | None = None,
 ) -> ROAResult:
-    """Simulate every initial state; ``runner_factory(n)`` builds a BatchRunner of n sims.
-
-    ``controller`` must accept (n, 4) states and have ``transverse`` (e.g. TransverseLQR).
-    """
-    states = np.asarray(states, dtype=float)
-    n_all = states.shape[0]
-    attracted = np.zeros(n_all, bool)
-    lost = np.zeros(n_all, bool)
-    diverged = np.zeros(n_all, bool)
-    final = np.full(n_all, np.nan)
-    for start in range(0, n_all, batch_size):
-        chunk = states[start : start + batch_size]
-        n = chunk.shape[0]
-        runner = runner_factory(n)
-        runner.set_states(chunk)
-        dt = float(runner.model.opt.timestep)
-        steps = int(round(duration / dt))
-        last = steps - int(round(1.0 / dt))
-        settle = int(round(settle_s / dt))
-        without = np.zeros(n, int)
-        alive = np.ones(n, bool)
-        worst = np.zeros(n)
-        ncon = runner.batch.bind("ncon")
-        for k in range(steps):
-            x = runner.get_states()
-            bad = ~np.all(np.isfinite(x), axis=1)
-            if bad.any():
-                diverged[start : start + n] |= bad & alive
-                alive &= ~bad
-                x[bad] = 0.0
-            if not alive.any():
-                break
-            u = np.where(alive, controller(x), 0.0)
-            # finished simulations are no longer stepped (they may be far from any contact)
-            runner.step(np.nan_to_num(u), ids=None if alive.all() else np.flatnonzero(alive))
-            if k >= settle:
-                without = np.where(ncon == 0, without + 1, 0)
-                gone = alive & (without > int(round(lost_contact_s / dt)))
-                lost[start : start + n] |= gone
-                alive &= ~gone
-            if k >= last:
-                worst = np.maximum(worst, np.linalg.norm(controller.transverse(x), axis=1))
-            if progress is not None and k % 100 == 99:
-                progress(100 * n)
-        final[start : start + n] = worst
-        attracted[start : start + n] = alive & (worst <= tol)
-    return ROAResult(states, attracted, lost, diverged, final)
+    """Simulate every initial state under ``controller`` (vectorised, with ``transverse``); an
+    episode is attracted by the rule of single episodes with the same ``config``."""
+    return ROAResult(
+        run_sweep(
+            params, model, controller, states, config, batch_size=batch_size, progress=progress
+        )
+    )
 
 
 def plot_roa(result: ROAResult):
     """Figure 5.2: attracted (filled) and other (hollow) initial states, one 3D panel per phi0."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     phi0 = np.round(result.states[:, 1], 9)
@@ -154,3 +123,36 @@ def plot_roa(result: ROAResult):
             title=f"phi0 = {p:.3f}: {ok.mean():.1%} attracted",
         )
     return fig
+
+
+def roa_report(
+    params,
+    model,
+    controller,
+    orbit,
+    *,
+    points: int = 11,
+    config: EpisodeConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Report:
+    """The ``butterfly-mj roa`` report on the report's grid with ``points`` per range."""
+    config = config or EpisodeConfig(duration=10.0)
+    if config.duration <= config.judge_window_s:
+        raise UserInputError(
+            f"--duration: must exceed the judged window of {config.judge_window_s:g} s"
+        )
+    states = report_grid(points)
+    res = sweep(params, model, controller, states, config=config, progress=progress)
+    summary = {
+        **res.summary(),
+        "duration_s": config.duration,
+        "tol": config.converge_tol,
+        "grid": {"points": points, "phi0": sorted(set(states[:, 1].round(6).tolist()))},
+        "orbit": orbit.describe(),
+        "gains_source": getattr(controller, "source", None),
+    }
+
+    def log(out: Outputs, stem) -> None:
+        out.npz(stem.with_name(stem.name + ".npz"), **res.sweep.columns())
+
+    return Report("roa", summary, {"roa.png": lambda: plot_roa(res)}, log)

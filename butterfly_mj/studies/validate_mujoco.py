@@ -30,11 +30,15 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import simulate_generalized
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.planning.orbit import PeriodicOrbit, invariance_torque
+from butterfly_mj.planning.feasibility import invariance_torque
+from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.planning.presets import orbit_from_preset
 from butterfly_mj.studies.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
 
 __all__ = [
@@ -43,7 +47,10 @@ __all__ = [
     "glued_pendulum",
     "driven_plates",
     "step_rate",
+    "default_orbit",
     "validate",
+    "plot_rolling",
+    "validate_report",
 ]
 
 Array = NDArray[np.float64]
@@ -207,8 +214,20 @@ def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
     return {"steps_per_second": steps / in_step, "steps_per_second_with_box_update": steps / total}
 
 
-def validate(params: RobotParams, orbit: PeriodicOrbit) -> tuple[dict[str, Any], dict]:
+def default_orbit(params: RobotParams) -> PeriodicOrbit:
+    """The orbit the driven scenario follows: the designed preset, or Surov's where the designed
+    one does not exist for ``params``."""
+    try:
+        return orbit_from_preset(params, "designed")
+    except UserInputError:
+        return orbit_from_preset(params, "surov2015")
+
+
+def validate(
+    params: RobotParams, orbit: PeriodicOrbit | None = None
+) -> tuple[dict[str, Any], dict]:
     """All scenarios; returns the JSON summary and the rolling run (for plots)."""
+    orbit = orbit or default_orbit(params)
     static = static_rest(params)
     rolling, rec = free_rolling(params)
     glued = glued_pendulum(params)
@@ -233,3 +252,26 @@ def validate(params: RobotParams, orbit: PeriodicOrbit) -> tuple[dict[str, Any],
         "params": params.to_dict(),
     }
     return summary, rec
+
+
+def plot_rolling(rec: dict, mg: float):
+    """phi and the raw normal force of the free-rolling scenario against the analytic model."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    ax1.plot(rec["t"], rec["states"][:, 1], label="MuJoCo")
+    ax1.plot(rec["t"], rec["phi_analytic"], "--", label="analytic")
+    ax1.set(ylabel="phi [rad]", title="free rolling on locked plates")
+    ax1.legend()
+    ax2.plot(rec["t"], rec["forces"][:, 0] / mg, label="MuJoCo (raw)")
+    ax2.plot(rec["t"], rec["Fn_analytic"] / mg, "--", label="Lagrange multiplier")
+    ax2.set(xlabel="t [s]", ylabel="F_n / m g")
+    ax2.legend()
+    return fig
+
+
+def validate_report(params: RobotParams) -> Report:
+    """The ``butterfly-mj validate-mujoco`` report."""
+    summary, rec = validate(params)
+    figure = lambda: plot_rolling(rec, params.m * params.g)  # noqa: E731
+    return Report("validate-mujoco", summary, {"validate_rolling.png": figure})

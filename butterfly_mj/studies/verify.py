@@ -22,11 +22,20 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ellipk
 
+from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import ExcessiveRun, simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel
 from butterfly_mj.model.params import RobotParams
 
-__all__ = ["INITIAL_STATE", "fixed_ball", "fixed_plates", "pendulum_period_closed_form", "plot_run"]
+__all__ = [
+    "INITIAL_STATE",
+    "SCENARIOS",
+    "fixed_ball",
+    "fixed_plates",
+    "pendulum_period_closed_form",
+    "plot_run",
+    "verify_report",
+]
 
 Array = NDArray[np.float64]
 
@@ -105,9 +114,6 @@ def fixed_plates(
 
 def plot_run(run: ExcessiveRun, title: str):  # -> matplotlib Figure
     """Four panels in the spirit of the report's Figures 2.6 and 2.7."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
@@ -135,3 +141,14 @@ def plot_run(run: ExcessiveRun, title: str):  # -> matplotlib Figure
     ax.legend()
     fig.suptitle(title)
     return fig
+
+
+SCENARIOS = {"fixed-ball": fixed_ball, "fixed-plates": fixed_plates}
+
+
+def verify_report(params: RobotParams, scenario: str, *, duration: float = 10.0) -> Report:
+    """The ``butterfly-mj verify`` report of one scenario (:data:`SCENARIOS`)."""
+    summary, run = SCENARIOS[scenario](params, duration=duration)
+    figure = {f"{scenario}.png": lambda: plot_run(run, f"{scenario}: excessive-coordinate model")}
+    summary = {"scenario": scenario, **summary, "params": params.to_dict()}
+    return Report(f"verify {scenario}", summary, figure)

@@ -52,6 +52,11 @@
     <pair name="ball_back" geom1="ball" geom2="edge_back" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"/>
   </contact>
 
+  <custom>
+    <!-- read by butterfly_mj.mujoco.contact.impedance: adaptive (0/1), safety, floor -->
+    <numeric name="butterfly_impedance" data="1 2 0.5"/>
+  </custom>
+
   <equality>
     <weld name="glue" body1="plates" body2="ball" active="false"/>
   </equality>

@@ -1,8 +1,10 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.planning.orbit import ReducedDynamics, plan_orbit
-from butterfly_mj.planning.vhc import PRESETS, Surov2015, make_vhc
+from butterfly_mj.planning.orbit import plan_orbit
+from butterfly_mj.planning.presets import PRESETS, make_vhc
+from butterfly_mj.planning.reduced import ReducedDynamics
+from butterfly_mj.planning.vhc import Surov2015
 from controllers.floquet import floquet, monodromy
 from controllers.transverse import TransverseModel
 

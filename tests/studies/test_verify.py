@@ -7,9 +7,7 @@ from butterfly_mj.cli import main
 
 def test_fixed_ball_period_matches_elliptic_integral(tmp_path, capsys):
     out = tmp_path / "fb.json"
-    assert (
-        main(["verify", "fixed-ball", "--json", str(out), "--plot", str(tmp_path / "fb.png")]) == 0
-    )
+    assert main(["verify", "fixed-ball", "--json", str(out), "--plot", str(tmp_path)]) == 0
     data = json.loads(out.read_text())
     assert data["pendulum_period_s"] == pytest.approx(
         data["pendulum_period_closed_form_s"], rel=1e-5
@@ -18,7 +16,7 @@ def test_fixed_ball_period_matches_elliptic_integral(tmp_path, capsys):
     assert data["constraint_residual_max"] <= 1e-9
     # The ball is glued on the outside and hangs below: the plates pull it (F_n <= 0).
     assert data["Fn_max_N"] <= 1e-12
-    assert (tmp_path / "fb.png").stat().st_size > 10_000
+    assert (tmp_path / "fixed-ball.png").stat().st_size > 10_000
 
 
 def test_fixed_plates_rest_and_rolling(tmp_path):

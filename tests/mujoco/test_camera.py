@@ -6,7 +6,7 @@ from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.mujoco.camera import BallCamera, CameraInTheLoop
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from controllers.lqr import orbit_from_preset
+from butterfly_mj.planning.presets import orbit_from_preset
 from controllers.synthesis import stabilize
 
 

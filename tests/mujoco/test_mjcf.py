@@ -5,16 +5,56 @@ import mujoco
 import numpy as np
 import pytest
 
+from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco import mjcf
-from butterfly_mj.mujoco.runtime import ButterflyMujoco, MujocoModelError, _compile, load_model
+from butterfly_mj.mujoco.files import (
+    MujocoModelError,
+    compile_scene,
+    load_model,
+    model_folder,
+    packaged_model_dir,
+)
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 
 def test_checked_in_model_equals_generator_output(params, tmp_path):
     out = mjcf.write_model(params, tmp_path / "butterfly_robot")
     files = ["scene.xml", "butterfly_robot.xml", "README.md", "assets/plate.stl"]
     for name in files:
-        assert filecmp.cmp(out / name, mjcf.DEFAULT_MODEL_DIR / name, shallow=False), name
+        assert filecmp.cmp(out / name, packaged_model_dir() / name, shallow=False), name
+
+
+def test_a_generated_variant_is_cached_once_and_checked(params, tmp_path):
+    changed = params.replace(m=0.0031)
+    with model_folder(changed) as first:
+        stamp = (first / "butterfly_robot.xml").stat().st_mtime_ns
+    with model_folder(changed) as again:  # reused, not regenerated
+        assert again == first and (again / "butterfly_robot.xml").stat().st_mtime_ns == stamp
+    (first / "butterfly_robot.xml").write_text("<mujoco/>")  # damaged: the hash check fails
+    model = load_model(changed)
+    assert model.body_mass[model.body("ball").id] == pytest.approx(0.0031)
+    with model_folder(params.replace(m=0.0032)) as other:
+        assert other != first  # another parameter set has its own folder
+
+
+def test_write_model_never_replaces_a_folder_it_did_not_write(params, tmp_path):
+    thesis = tmp_path / "thesis"
+    thesis.mkdir()
+    (thesis / "chapter1.tex").write_text("months of work")
+    with pytest.raises(UserInputError, match="not a model folder"):
+        mjcf.write_model(params, thesis)
+    assert (thesis / "chapter1.tex").read_text() == "months of work"
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("keep me")
+    with pytest.raises(UserInputError, match="is a file"):
+        mjcf.write_model(params, a_file)
+    assert a_file.read_text() == "keep me" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "notes.txt",
+        "thesis",
+    ]
+    model_dir = mjcf.write_model(params, tmp_path / "model")  # a folder it wrote: replaced
+    assert mjcf.is_model_folder(mjcf.write_model(params.replace(m=0.004), model_dir))
 
 
 @pytest.mark.parametrize(
@@ -77,7 +117,7 @@ def test_mujoco_rejection_names_parameters(params, tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<mujoco><worldbody><geom type='sphere' size='-1'/></worldbody></mujoco>")
     with pytest.raises(MujocoModelError, match="MuJoCo rejected the model .*'m': 0.003"):
-        _compile(bad, params)
+        compile_scene(bad, params)
 
 
 def test_cli_mjcf_writes_a_loadable_model(tmp_path):

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.planning.vhc import PRESETS, CallableVHC, FourierFamily, ReportFamily, Surov2015
+from butterfly_mj.planning.presets import PRESETS
+from butterfly_mj.planning.vhc import CallableVHC, FourierFamily, ReportFamily, Surov2015
 
 PHI = np.linspace(-1.0, 7.0, 101)
 

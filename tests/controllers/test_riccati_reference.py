@@ -3,7 +3,8 @@ import pytest
 from scipy.interpolate import CubicSpline
 from scipy.linalg import solve_continuous_are
 
-from butterfly_mj.planning.orbit import ReducedDynamics, plan_orbit
+from butterfly_mj.planning.orbit import plan_orbit
+from butterfly_mj.planning.reduced import ReducedDynamics
 from butterfly_mj.planning.vhc import Surov2015
 from controllers.floquet import floquet, monodromy
 from controllers.riccati_reference import solve_periodic_riccati

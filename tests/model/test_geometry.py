@@ -1,8 +1,6 @@
 import numpy as np
 import pytest
 
-from butterfly_mj.model import rim
-
 PHI = np.linspace(-3.0, 9.0, 397)
 
 
@@ -51,7 +49,7 @@ def test_perimeter_by_quadrature_of_raw_curve(params, geometry):
 
     def polyline(n: int) -> float:
         vt = np.linspace(0.0, 2 * np.pi, n + 1)
-        pts = rim.offset_point(vt, params.rim_delta0, params.rim_delta2, params.effective_radius)
+        pts = params.rim.offset_point(vt, params.effective_radius)
         return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=-1)))
 
     l1, l2 = polyline(20000), polyline(40000)

@@ -1,8 +1,11 @@
 import json
 
+import pytest
+
 from butterfly_mj.cli import main
 
 
+@pytest.mark.slow
 def test_validate_mujoco_meets_the_fidelity_bars(tmp_path):
     """The issue's bars (uniform polygons lose ~4.7 %/s and fail them)."""
     out = tmp_path / "v.json"

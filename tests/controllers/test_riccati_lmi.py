@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from controllers.lqr import orbit_from_preset
+from butterfly_mj.planning.presets import orbit_from_preset
 from controllers.riccati_lmi import is_half_periodic, solve_lmi, solve_lmi_cvxpy
 from controllers.riccati_reference import solve_periodic_riccati
 from controllers.transverse import TransverseModel

@@ -6,16 +6,12 @@ from scipy.integrate import solve_ivp
 
 from butterfly_mj.cli import main
 from butterfly_mj.model.dynamics import GeneralizedModel
-from butterfly_mj.model.geometry import RimGeometry
-from butterfly_mj.planning.design import DesignSettings, design_orbit, evaluate_candidate
-from butterfly_mj.planning.orbit import (
-    FeasibilityError,
-    ReducedDynamics,
-    invariance_torque,
-    orbit_feasibility,
-    plan_orbit,
-)
-from butterfly_mj.planning.vhc import PRESETS, ReportFamily, Surov2015, make_vhc
+from butterfly_mj.planning.design import DesignSettings, design_orbit
+from butterfly_mj.planning.feasibility import invariance_torque, orbit_feasibility
+from butterfly_mj.planning.orbit import plan_orbit
+from butterfly_mj.planning.presets import PRESETS, make_vhc
+from butterfly_mj.planning.reduced import FeasibilityError, ReducedDynamics
+from butterfly_mj.planning.vhc import ReportFamily, Surov2015
 
 
 @pytest.fixture(scope="module")
@@ -138,14 +134,38 @@ def test_designed_orbit_meets_its_margins_and_beats_surov(params, designed, suro
     assert designed.phidot_max < surov.phidot_max
 
 
-def test_design_search_returns_the_best_grid_candidate(params):
+def test_design_picks_the_lowest_admissible_level_and_meets_every_bound(params, geometry):
+    """Each candidate's orbit is the slowest its margins admit: planned independently at the
+    design's phidot0 it meets the bounds, and 1 % slower it breaks the active margin."""
     settings = DesignSettings(
         report_a=(-0.6, -0.55, 2), report_b=(-0.12, -0.1, 2), surov_a=(-0.03, -0.02, 2)
     )
     best, table = design_orbit(params, settings, progress=False, refine=False)
-    assert best.feasible
-    assert all(best.phidot_max <= c.phidot_max for c in table if c.feasible)
-    again = evaluate_candidate(
-        params, RimGeometry.from_params(params), best.family, best.a, best.b, settings
+    assert best.feasible and best in table
+    vhc = make_vhc(best.family, best.a, best.b, geometry)
+    reduced = ReducedDynamics(params, vhc, geometry)
+    orbit = plan_orbit(reduced, 0.0, best.phidot0)
+    feas = orbit_feasibility(orbit)
+    mg = params.m * params.g
+    assert feas["Fn_min_N"] >= settings.fn_min_over_mg * mg
+    assert feas["friction_ratio_max"] <= settings.friction_max
+    assert orbit.separatrix_margin >= settings.min_margin - 1e-6
+    assert orbit.phidot_min >= settings.phidot_floor - 1e-6
+    assert orbit.phidot_max == pytest.approx(best.phidot_max, rel=1e-3)
+    slower = plan_orbit(reduced, 0.0, 0.99 * best.phidot0)
+    assert (
+        slower.separatrix_margin < settings.min_margin or slower.phidot_min < settings.phidot_floor
     )
-    assert again.phidot_max == best.phidot_max  # deterministic
+
+
+@pytest.mark.slow
+def test_cli_design_with_refinement(tmp_path):
+    out = tmp_path / "design.json"
+    argv = ["design", "--families", "surov2015", "--top", "3", "--no-progress", "--json", str(out)]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    grid_best = min(c["phidot_max"] for c in data["candidates"] if c["feasible"])
+    assert data["best"]["feasible"] and data["best"]["phidot_max"] <= grid_best
+    # The package's designed preset is the refined optimum of this very search.
+    assert data["best"]["a"] == pytest.approx(PRESETS["designed"].a, abs=5e-4)
+    assert main(["design", "--fn-min", "-1"]) == 2

@@ -1,8 +1,11 @@
 import json
 
+import pytest
+
 from butterfly_mj.cli import main
 
 
+@pytest.mark.slow
 def test_crossval_meets_the_bars(tmp_path):
     out = tmp_path / "cv.json"
     assert main(["crossval", "--json", str(out), "--plot", str(tmp_path), "--no-progress"]) == 0

@@ -42,7 +42,7 @@ def test_override_is_explicit(params):
         ({"d": 0.0}, "d"),
         ({"g": 0.0}, "g"),
         ({"d": 0.04}, "d"),  # d >= 2 R_b
-        ({"rim_delta2": 0.2}, "rim_delta2"),  # delta(vartheta) < 0 somewhere
+        ({"rim_delta2": 0.2}, "rim"),  # delta(v) < 0 somewhere
         ({"effective_radius": 0.06}, "effective_radius"),  # offset curve self-intersects
         ({"m": float("nan")}, "m"),
         ({"bogus": 1.0}, "bogus"),

@@ -1,0 +1,137 @@
+"""Commands of the analytic pipeline: verify, plan, design, stabilize, simulate."""
+
+from __future__ import annotations
+
+import argparse
+
+from butterfly_mj.cli.options import (
+    add_outputs,
+    add_vhc,
+    command,
+    deliver,
+    orbit_spec,
+    params_from,
+)
+from butterfly_mj.fields import add_option, add_options, from_args
+
+__all__ = ["register", "add_control", "synthesize_from"]
+
+
+def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1") -> None:
+    from controllers.synthesis import ControlSettings
+
+    g = p.add_argument_group("controller")
+    add_options(g, ControlSettings)
+    add_option(g, "--Q", q_default, "diagonal LQR state weight q1,q2,q3", kind=str)
+
+
+def synthesize_from(args: argparse.Namespace, params):
+    """(orbit, Stabilization) for the orbit and controller options of ``args``."""
+    from controllers.synthesis import ControlSettings, synthesize
+
+    settings = from_args(ControlSettings, args, Q=ControlSettings.parse_Q(args.Q))
+    orbit = orbit_spec(args).plan(params)  # settings are validated before the orbit is planned
+    return orbit, synthesize(orbit, settings)
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    """The report's model verification scenarios (Sec. 2.5).
+
+    Simulate the constrained excessive-coordinate model from the report's state (2.28) with the
+    ball glued to the plates (a physical pendulum, compared with its elliptic-integral period) or
+    with the plates held (the ball rolling)."""
+    from butterfly_mj.studies.verify import verify_report
+
+    return deliver(args, verify_report(params_from(args), args.scenario, duration=args.duration))
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Plan a periodic orbit on a VHC (report ch. 3).
+
+    Reduced dynamics, condition 3.7, equilibria, the periodic orbit by two methods, contact
+    forces and torque along it. Exit 2 when the VHC or the initial velocity admits no rotation
+    (the message says where and why)."""
+    from butterfly_mj.planning.report import plan_report
+
+    return deliver(args, plan_report(params_from(args), orbit_spec(args)))
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    """Search the VHC families for the slowest feasible orbit.
+
+    Grid search plus Nelder-Mead over the report's family and eq. 3.10's for the lowest max phi'
+    subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
+    and a speed floor (about 2 minutes)."""
+    from butterfly_mj.planning.design import DesignSettings
+    from butterfly_mj.planning.report import design_report
+
+    settings = from_args(DesignSettings, args)
+    report = design_report(
+        params_from(args),
+        settings,
+        top=args.top,
+        progress=not args.no_progress,
+        refine=not args.no_refine,
+    )
+    return deliver(args, report, quiet=True)
+
+
+def cmd_stabilize(args: argparse.Namespace) -> int:
+    """Periodic transverse-LQR gains for an orbit, with Floquet analysis (report ch. 4).
+
+    Transverse linearisation along the orbit, periodic gains (reference Riccati, the report's
+    convex Fourier LMI, or the Appendix A Lyapunov synthesis), the LTV controllability Gramian
+    and the Floquet multipliers. Exit 1 if no stabilising gain is found."""
+    from controllers.report import stabilize_report
+
+    orbit, result = synthesize_from(args, params_from(args))
+    return deliver(args, stabilize_report(orbit, result, orbit_spec(args).describe()))
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Closed loop of the analytic constrained model.
+
+    Simulate the constrained (excessive-coordinate) model under the transverse controller,
+    starting on the orbit or at rest (q = 0, all velocities zero)."""
+    from butterfly_mj.studies.closed_loop import simulate_report
+
+    params = params_from(args)
+    orbit, result = synthesize_from(args, params)
+    vhc, kw = orbit_spec(args).describe(), dict(duration=args.duration, tol=args.tol)
+    return deliver(
+        args, simulate_report(params, orbit, result.controller, vhc, start=args.start, **kw)
+    )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.planning.design import DesignSettings
+
+    p = command(sub, "verify", cmd_verify)
+    p.add_argument("scenario", choices=["fixed-ball", "fixed-plates"])
+    add_option(p, "--duration", 10.0, "simulated time [s]", lo=0.1, hi=600)
+    add_outputs(p)
+    p = command(sub, "plan", cmd_plan)
+    add_vhc(p)
+    add_outputs(p)
+    p = command(sub, "design", cmd_design)
+    add_options(p, DesignSettings, ["min_margin", "phidot_floor", "fn_min_over_mg", "friction_max"])
+    add_option(p, "--families", "report,surov2015", "families to search", kind=str)
+    add_option(p, "--top", 10, "candidates to print and save", lo=1, hi=10000, kind=int)
+    p.add_argument("--no-refine", action="store_true", help="skip the Nelder-Mead refinement")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_outputs(p, plot=False)
+    for name, func in (("stabilize", cmd_stabilize), ("simulate", cmd_simulate)):
+        p = command(sub, name, func)
+        if name == "simulate":
+            p.add_argument(
+                "--model",
+                choices=["analytic"],
+                default="analytic",
+                help="which model (MuJoCo episodes: `butterfly-mj episode`)",
+            )
+            p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+            add_option(p, "--duration", 10.0, "simulated time [s]", lo=0.1, hi=600)
+            add_option(p, "--tol", 1e-3, "converged below this |x_perp|", lo=0, hi=10, open_lo=True)
+        add_vhc(p)
+        add_control(p)
+        add_outputs(p)

@@ -1,0 +1,211 @@
+"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from butterfly_mj.cli.analytic import add_control, synthesize_from
+from butterfly_mj.cli.options import (
+    add_outputs,
+    add_vhc,
+    command,
+    deliver,
+    out_file,
+    params_from,
+    size,
+)
+from butterfly_mj.fields import add_option, add_options, from_args
+from butterfly_mj.io import Outputs, Report
+
+__all__ = ["register"]
+
+MUJOCO_Q = "1,1,10"
+
+
+def cmd_mjcf(args: argparse.Namespace) -> int:
+    """Regenerate the MuJoCo model folder from the parameters.
+
+    Write scene.xml, butterfly_robot.xml, assets/plate.stl (trimesh) and README.md in the MuJoCo
+    Menagerie layout, then compile it. An existing folder is replaced only if it is a model
+    folder written by butterfly-mj, or with --force."""
+    from butterfly_mj.mujoco import mjcf
+    from butterfly_mj.mujoco.files import SOURCE_MODEL_DIR, compile_scene
+
+    params = params_from(args)
+    folder = args.out or SOURCE_MODEL_DIR
+    mjcf.write_model(params, folder, force=args.force, torque_limit=args.torque_limit)
+    m = compile_scene(folder / "scene.xml", params)  # MuJoCo must accept what was written
+    summary = {"folder": str(folder), "bodies": m.nbody, "geoms": m.ngeom, "dofs": m.nv}
+    return deliver(args, Report("mjcf", {**summary, "params": params.to_dict()}))
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Fidelity of the MuJoCo model against the analytic model.
+
+    Static load, free rolling (energy, phi, slip, normal force), glued-ball pendulum period,
+    open-loop driven plates, warnings, centring and step rate."""
+    from butterfly_mj.studies.validate_mujoco import validate_report
+
+    return deliver(args, validate_report(params_from(args)))
+
+
+def add_episode(p: argparse.ArgumentParser, *names: str, **defaults) -> None:
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+
+    g = p.add_argument_group("episode")
+    fields = names or ("duration", "control_rate", "slip_threshold", "log_every", "seed")
+    add_options(g, EpisodeConfig, fields, **defaults)
+    g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _setup(args: argparse.Namespace):
+    """(params, episode config, orbit, controller) of an engine command."""
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+
+    params = params_from(args)
+    config = from_args(EpisodeConfig, args)
+    orbit, result = synthesize_from(args, params)
+    return params, config, orbit, result.controller
+
+
+def _bar(args: argparse.Namespace, total: float, desc: str, unit: str = "step"):
+    from tqdm import tqdm
+
+    return tqdm(total=int(total), desc=desc, unit=unit, unit_scale=True, disable=args.no_progress)
+
+
+def cmd_episode(args: argparse.Namespace) -> int:
+    """A closed-loop MuJoCo episode (the package's main job).
+
+    Run the MuJoCo model headless under the transverse-LQR controller, acting only through the
+    plate motor, from the orbit or from rest; log, summarise and optionally render an mp4. The
+    LQR weight defaults to Q = 1,1,10 here (a heavier weight on z, the orbit's energy level)."""
+    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, episode_report
+
+    sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
+    video = from_args(VideoSettings, args)  # validated now, the path is reserved below
+    params, config, orbit, ctrl = _setup(args)
+    with Outputs() as out:
+        if args.video:
+            video = from_args(VideoSettings, args, path=out.reserve(args.video))
+        with _bar(args, config.duration * config.control_rate, "episode") as bar:
+            report = episode_report(
+                params,
+                orbit,
+                ctrl,
+                config,
+                start=args.start,
+                sensor=sensor,
+                video=video if args.video else None,
+                progress=bar.update,
+                metadata={"gains_source": ctrl.source},
+            )
+        report.summary.update({"video": str(args.video)} if args.video else {})
+        return deliver(args, report, out=out)
+
+
+def cmd_crossval(args: argparse.Namespace) -> int:
+    """MuJoCo's contact forces against the Lagrange model, in closed loop.
+
+    Over several periods on the orbit: MuJoCo's F_n and F_s against the constrained model's
+    multipliers on the same states and torques (20 ms moving means), and the analytic and MuJoCo
+    closed loops from the same state over one period."""
+    from butterfly_mj.mujoco.runtime import ButterflyMujoco
+    from butterfly_mj.studies.crossval import crossval_report
+
+    params, config, orbit, ctrl = _setup(args)
+    sim = ButterflyMujoco.from_params(params)
+    return deliver(args, crossval_report(sim, ctrl, orbit, periods=args.periods, config=config))
+
+
+def cmd_roa(args: argparse.Namespace) -> int:
+    """Region of attraction in MuJoCo on the report's grid (Sec. 5.2), batched.
+
+    Simulate every initial state of the report's grid (phi0 in 5 values; POINTS values each of
+    theta0 in [-pi, pi], phi0' and theta0' in [-10, 10]) in MuJoCo; a state is attracted when the
+    episode rule never ends it and |x_perp| stays below TOL over the last second."""
+    from butterfly_mj.mujoco.files import load_model
+    from butterfly_mj.studies.roa import roa_report
+
+    params, config, orbit, ctrl = _setup(args)
+    model = load_model(params)
+    steps = 5 * args.points**3 * config.duration / model.opt.timestep
+    with _bar(args, steps, "roa", unit="ep-step") as bar:
+        report = roa_report(
+            params, model, ctrl, orbit, points=args.points, config=config, progress=bar.update
+        )
+    return deliver(args, report)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The package's main job (what `make demo` runs).
+
+    A 20 s closed-loop episode on the designed orbit with video: renders/demo.mp4,
+    renders/demo.json and renders/demo_log.npz with its .meta.json."""
+    from butterfly_mj.cli import build_parser
+
+    print("demo: a 20 s closed-loop MuJoCo episode on the designed orbit with an offscreen video")
+    argv = [
+        "episode",
+        "--duration",
+        "20",
+        "--robot",
+        args.robot,
+        "--video",
+        "renders/demo.mp4",
+        "--json",
+        str(args.json or "renders/demo.json"),
+        "--log",
+        "renders/demo_log",
+    ]
+    argv += ["--params", args.params] if args.params else []
+    argv += [item for p in args.param for item in ("--param", p)]
+    return cmd_episode(build_parser().parse_args(argv))
+
+
+def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
+    add_vhc(p)
+    add_control(p, q_default=MUJOCO_Q)
+    add_episode(p, *episode, **defaults)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
+
+    p = command(sub, "mjcf", cmd_mjcf)
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output folder (default: the package's models/butterfly_robot)",
+    )
+    add_option(p, "--torque-limit", None, "motor torque limit [N m]", lo=0, hi=10, open_lo=True)
+    p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
+    add_outputs(p, plot=False)
+
+    add_outputs(command(sub, "validate-mujoco", cmd_validate))
+
+    p = command(sub, "episode", cmd_episode)
+    p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+    g = p.add_argument_group("video")
+    g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
+    add_options(g, VideoSettings, ["fps", "width", "height", "camera"])
+    g = p.add_argument_group("sensor")
+    add_options(g, SensorSettings, ["sensor", "camera_rate", "camera_delay"])
+    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
+    _engine_options(p)
+    add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
+
+    p = command(sub, "crossval", cmd_crossval)
+    add_option(p, "--periods", 5.2, "orbit periods to simulate", lo=5, hi=100)
+    _engine_options(p, "control_rate", "slip_threshold", "seed")
+    add_outputs(p)
+
+    p = command(sub, "roa", cmd_roa)
+    add_option(p, "--points", 11, "grid points per range", lo=1, hi=41, kind=int)
+    episode = ("duration", "converge_tol", "control_rate", "slip_threshold", "seed")
+    _engine_options(p, *episode, duration=10.0)
+    add_outputs(p, log="write the per-state outcome: STEM.npz")
+
+    add_outputs(command(sub, "demo", cmd_demo), plot=False)

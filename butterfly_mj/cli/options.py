@@ -1,0 +1,170 @@
+"""Shared options of the ``butterfly-mj`` commands: argparse types that refuse bad input at
+parse time (exit 2, the message naming the flag), and the groups several commands share.
+
+Conventions on every command: ``--json FILE`` (a summary, suffix .json), ``--plot DIR`` (a folder
+of figures), ``--log STEM`` (``STEM.npz`` with ``STEM.meta.json``). Output paths are checked before
+any work starts: the folder must exist and be writable, and a file must not be a folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from butterfly_mj.io import Outputs, Report
+
+__all__ = [
+    "size", "out_file", "out_dir", "log_stem", "command", "add_outputs",
+    "add_vhc", "orbit_spec", "params_from", "deliver",
+]  # fmt: skip
+
+
+def size(text: str) -> tuple[int, int]:
+    """An argparse type for an image size WIDTHxHEIGHT, 16x16 to 1280x960 px."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 1280 and 16 <= h <= 960):
+        raise argparse.ArgumentTypeError(f"{text}: between 16x16 and 1280x960 px")
+    return w, h
+
+
+def _writable_folder(folder: Path, what: str) -> None:
+    folder = folder if str(folder) else Path(".")
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"{what}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{what}: the folder {folder} is not writable")
+
+
+def out_file(*suffixes: str) -> Callable[[str], Path]:
+    """An argparse type for an output file with one of ``suffixes``."""
+
+    def convert(text: str) -> Path:
+        path = Path(text)
+        if path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(
+                f"{text}: expected a name ending in {', '.join(suffixes)}"
+            )
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file name")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise argparse.ArgumentTypeError(f"{text}: exists and is not writable")
+        _writable_folder(path.parent, text)
+        return path
+
+    convert.__name__ = "file"
+    return convert
+
+
+def out_dir(text: str) -> Path:
+    """An argparse type for an output folder (created at the end if missing)."""
+    path = Path(text)
+    if path.suffix.lower() in (".png", ".pdf", ".svg", ".json"):
+        raise argparse.ArgumentTypeError(
+            f"{text}: --plot takes a folder (figures are named inside)"
+        )
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, expected a folder")
+    _writable_folder(path if path.exists() else path.parent, text)
+    return path
+
+
+def log_stem(text: str) -> Path:
+    """An argparse type for a log stem: ``STEM.npz`` and ``STEM.meta.json`` are written."""
+    path = Path(text)
+    path = path.with_suffix("") if path.suffix == ".npz" else path
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file stem")
+    _writable_folder(path.parent, text)
+    return path
+
+
+def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argparse.ArgumentParser:
+    """A subcommand documented by ``func``'s docstring (first line: summary), with the robot and
+    cache options every command takes."""
+    from butterfly_mj.model.robots import ROBOTS
+
+    summary, _, description = (func.__doc__ or "").partition("\n")
+    p = sub.add_parser(name, help=summary.rstrip("."), description=" ".join(description.split()))
+    g = p.add_argument_group("robot parameters")
+    g.add_argument(
+        "--robot",
+        choices=sorted(ROBOTS),
+        default="report",
+        help="robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)",
+    )
+    g.add_argument("--params", metavar="FILE", help="TOML file of parameters applied on the preset")
+    g.add_argument(
+        "--param",
+        metavar="NAME=VALUE",
+        action="append",
+        default=[],
+        help="override one parameter (repeatable): m, J_b, J_p, R_b, d, g, rim_delta0,"
+        " rim_delta2, rim_c0, rim_cosK, rim_sinK, effective_radius",
+    )
+    g = p.add_argument_group("set-up cache (geometry tables, orbits, gains, model folders)")
+    g.add_argument("--cache", metavar="DIR", help="cache folder (default: the user cache folder)")
+    g.add_argument("--no-cache", action="store_true", help="compute everything afresh")
+    p.set_defaults(func=func)
+    return p
+
+
+def params_from(args: argparse.Namespace):
+    from butterfly_mj.model.params import load_params, parse_param_overrides
+    from butterfly_mj.model.robots import robot_params
+
+    return load_params(
+        args.params, parse_param_overrides(args.param), base=robot_params(args.robot)
+    )
+
+
+def add_outputs(p: argparse.ArgumentParser, *, plot: bool = True, log: str | None = None) -> None:
+    """--json FILE, --plot DIR and, with ``log`` (its help), --log STEM."""
+    g = p.add_argument_group("outputs (checked before any work; all written at the end)")
+    g.add_argument("--json", metavar="FILE", type=out_file(".json"), help="write the summary")
+    if plot:
+        g.add_argument("--plot", metavar="DIR", type=out_dir, help="write figures into DIR")
+    if log:
+        g.add_argument("--log", metavar="STEM", type=log_stem, help=log)
+
+
+def add_vhc(p: argparse.ArgumentParser) -> None:
+    from butterfly_mj.fields import add_options
+    from butterfly_mj.planning.presets import OrbitSpec
+
+    add_options(p.add_argument_group("orbit"), OrbitSpec)
+
+
+def orbit_spec(args: argparse.Namespace):
+    from butterfly_mj.fields import from_args
+    from butterfly_mj.planning.presets import OrbitSpec
+
+    return from_args(OrbitSpec, args)
+
+
+def deliver(
+    args: argparse.Namespace, report: Report, *, out: Outputs | None = None, quiet: bool = False
+) -> int:
+    """Print a study's report, stage its --json, --plot and --log outputs and publish them all
+    (in ``out`` when the caller already staged files there); the exit code (0)."""
+    if not quiet:
+        print(report.title)
+        width = max((len(k) for k in report.summary), default=0)
+        for key, value in report.summary.items():
+            if key not in ("params", "details"):  # in the JSON; too long for the terminal
+                print(f"  {key:<{width}}  {f'{value:.6g}' if isinstance(value, float) else value}")
+    with out or Outputs() as staged:
+        if getattr(args, "json", None):
+            staged.json(args.json, report.summary)
+        if getattr(args, "plot", None):
+            for name, draw in report.figures.items():
+                staged.figure(args.plot / name, draw(), dpi=120)
+        if getattr(args, "log", None) and report.log is not None:
+            report.log(staged, args.log)
+        for path in staged.commit():
+            print(f"  wrote {path}")
+    return 0

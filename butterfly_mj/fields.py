@@ -1,0 +1,151 @@
+"""Settings declared once: each dataclass field carries its help, unit and admissible range.
+
+The library validates a settings object against its declaration (:func:`check`), and the CLI
+builds its options from the same declaration (:func:`add_options`, :func:`from_args`), so a range
+is written in one place and the command line, its ``--help`` and the Python API agree.
+
+>>> import dataclasses
+>>> @dataclasses.dataclass(frozen=True)
+... class Demo:
+...     rate: float = setting(60.0, "frames per second [Hz]", lo=1, hi=1000)
+...     def __post_init__(self):
+...         check(self)
+>>> Demo(rate=0.5)
+Traceback (most recent call last):
+...
+butterfly_mj.errors.UserInputError: --rate: must lie in [1, 1000], got 0.5
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+from butterfly_mj.errors import UserInputError
+
+__all__ = ["setting", "check", "flag_of", "add_options", "add_option", "from_args"]
+
+
+def _declaration(
+    help: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    open_lo: bool = False,
+    kind: Callable[[str], Any] = float,
+    choices: Sequence[str] | None = None,
+    flag: str | None = None,
+    optional: bool = False,
+) -> dict[str, Any]:
+    meta = dict(help=help, lo=lo, hi=hi, open_lo=open_lo, kind=kind, flag=flag, optional=optional)
+    meta["choices"] = tuple(choices) if choices else None
+    return meta
+
+
+def setting(default: Any, help: str, **declaration: Any) -> Any:
+    """A dataclass field with its declaration: ``lo``, ``hi`` (``open_lo``: lo excluded),
+    ``kind`` (float, int, str, or a parser of text), ``choices``, ``flag`` (default ``--name``),
+    ``optional`` (None is admitted)."""
+    return dataclasses.field(
+        default=default, metadata={"setting": _declaration(help, **declaration)}
+    )
+
+
+def _declared(cls: Any) -> dict[str, tuple[dataclasses.Field, dict]]:
+    return {
+        f.name: (f, f.metadata["setting"])
+        for f in dataclasses.fields(cls)
+        if "setting" in f.metadata
+    }
+
+
+def flag_of(name: str, meta: dict) -> str:
+    return meta["flag"] or "--" + name.replace("_", "-")
+
+
+def _range(meta: dict) -> str:
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["open_lo"] or lo is None else "["
+    return f"{left}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+
+
+def _check_value(name: str, meta: dict, value: Any) -> Any:
+    flag = flag_of(name, meta)
+    if value is None and meta["optional"]:
+        return None
+    if meta["choices"] is not None:
+        if value not in meta["choices"]:
+            raise UserInputError(
+                f"{flag}: expected one of {', '.join(meta['choices'])}, got {value!r}"
+            )
+        return value
+    if meta["kind"] not in (float, int):
+        return value  # text, or what a custom parser made of it
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise UserInputError(f"{flag}: must be a number, got {value!r}")
+    if meta["kind"] is int and value != int(value):
+        raise UserInputError(f"{flag}: must be a whole number, got {value!r}")
+    lo, hi = meta["lo"], meta["hi"]
+    below = lo is not None and (value <= lo if meta["open_lo"] else value < lo)
+    if not math.isfinite(value) or below or (hi is not None and value > hi):
+        raise UserInputError(f"{flag}: must lie in {_range(meta)}, got {value!r}")
+    return meta["kind"](value)
+
+
+def check(obj: Any) -> None:
+    """Validate (and normalise the type of) every declared field of a dataclass instance."""
+    for name, (_, meta) in _declared(type(obj)).items():
+        object.__setattr__(obj, name, _check_value(name, meta, getattr(obj, name)))
+
+
+def _parse(name: str, meta: dict):
+    def convert(text: str) -> Any:
+        try:
+            value = meta["kind"](text)
+        except ValueError as exc:
+            what = meta["kind"].__name__
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {what} ({exc})") from None
+        try:
+            return _check_value(name, meta, value)
+        except UserInputError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1]) from None
+
+    convert.__name__ = meta["kind"].__name__
+    return convert
+
+
+def _add(group: Any, name: str, meta: dict, default: Any) -> None:
+    text = meta["help"]
+    if meta["choices"] is None and meta["kind"] in (float, int):
+        text += f", {_range(meta)}"
+    if default is not None and default is not False:
+        text += f" (default {default})"
+    if meta["choices"]:
+        kw: dict[str, Any] = {"choices": meta["choices"]}
+    else:
+        kw = {"type": _parse(name, meta), "metavar": name.upper()}
+    group.add_argument(flag_of(name, meta), dest=name, default=default, help=text, **kw)
+
+
+def add_options(group: Any, cls: Any, names: Iterable[str] | None = None, **defaults: Any) -> None:
+    """Add the declared fields ``names`` (default all) of ``cls`` as options of ``group``;
+    ``defaults`` overrides a field's default for this command."""
+    declared = _declared(cls)
+    for name in names if names is not None else declared:
+        field, meta = declared[name]
+        _add(group, name, meta, defaults.get(name, field.default))
+
+
+def add_option(group: Any, flag: str, default: Any, help: str, **declaration: Any) -> None:
+    """Add one option declared here rather than on a settings class (same declaration)."""
+    name = flag.lstrip("-").replace("-", "_")
+    _add(group, name, _declaration(help, flag=flag, **declaration), default)
+
+
+def from_args(cls: Any, args: argparse.Namespace, **changes: Any) -> Any:
+    """An instance of ``cls`` from the parsed options of its declared fields (and ``changes``)."""
+    values = {n: getattr(args, n) for n in _declared(cls) if hasattr(args, n)}
+    return cls(**{**values, **changes})

@@ -1,0 +1,35 @@
+"""Robot presets shipped as TOML (loadable with ``--params`` as well as ``--robot``).
+
+>>> robot_params("ntnu").R_b
+0.0166
+>>> sorted(ROBOTS)
+['ntnu', 'report']
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.params import RobotParams, load_params
+
+__all__ = ["ROBOTS", "robot_file", "robot_params"]
+
+#: Preset name -> what it is.
+ROBOTS = {
+    "report": "Table 2.1 of the report (the default)",
+    "ntnu": "the NTNU lab robot: 5-term rim, 27 mm plate gap",
+}
+
+
+def robot_file(name: str) -> Path:
+    """The TOML file of a robot preset."""
+    if name not in ROBOTS:
+        raise UserInputError(f"--robot: unknown robot {name!r} (known: {', '.join(ROBOTS)})")
+    return Path(str(resources.files(__name__) / f"{name}.toml"))
+
+
+def robot_params(name: str) -> RobotParams:
+    """The parameters of a robot preset."""
+    return load_params(robot_file(name))

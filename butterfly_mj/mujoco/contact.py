@@ -1,0 +1,208 @@
+"""The tangent-box contact core: one implementation for one simulation or many.
+
+Each plate collides through one box, the only geom of its own child body of the plates. Before
+every physics step the rim point closest to the ball centre (in the plate frame) is found and the
+box's body is moved there so that its face is tangent to the exact rim; the ball touches the box's
+edge, the plate's inner edge corner (see the model README for why, and what was measured).
+
+Everything here is written once against a math namespace (:mod:`butterfly_mj.model.xp`): the
+single simulation calls it with Python floats and ``SCALAR`` (its per-step hot path), the batch
+with arrays of shape (n,) and ``VECTOR``. The functions are:
+
+* :func:`plate_frame` - ball centre and its velocity relative to the plates, in the plate frame;
+* :func:`closest_rim_angle` - Newton's method on (r(v) - c) . r'(v) = 0, warm-started;
+* :func:`box_pose` - the box body's position and orientation for a rim angle;
+* :func:`impedance` - the contact's impedance for the step (why: its docstring);
+* :func:`ball_angle` - phi and phi' from the plate-frame state, unwrapped across laps;
+* :func:`ball_spin` and :func:`slip_speed` - the rolling check;
+* :func:`ball_pose_from_state` - the inverse map, generalized state -> MuJoCo state.
+
+Example
+-------
+>>> from butterfly_mj.model.params import RobotParams
+>>> from butterfly_mj.model.xp import SCALAR
+>>> rim = RobotParams().rim
+>>> v = closest_rim_angle(rim, 0.0, 0.2, 0.01, SCALAR)   # a point above the top waist
+>>> abs(v) < 1e-12
+True
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.rim import RimSeries
+
+__all__ = [
+    "NEWTON_STEPS",
+    "plate_frame",
+    "closest_rim_angle",
+    "box_pose",
+    "impedance",
+    "impedance_rule",
+    "ball_angle",
+    "ball_spin",
+    "slip_speed",
+    "ball_pose_from_state",
+]
+
+Array = NDArray[np.float64]
+TWO_PI = 2.0 * np.pi
+
+#: Newton steps per update. Warm-started from the last step's angle, which the ball moves by at
+#: most ~0.01 rad in 1 ms, the quadratic convergence reaches rounding in two or three steps.
+NEWTON_STEPS = 3
+
+
+def plate_frame(
+    theta: Any, dtheta: Any, px: Any, py: Any, vx: Any, vy: Any, xp: SimpleNamespace
+) -> tuple[Any, Any, Any, Any]:
+    """(cx, cy, vx, vy): ball centre and its velocity relative to the plates, plate frame.
+
+    ``px, py, vx, vy`` are the ball centre's world position [m] and velocity [m/s], ``theta``,
+    ``dtheta`` the plate angle [rad] and rate [rad/s].
+    """
+    rvx, rvy = vx + dtheta * py, vy - dtheta * px  # v - theta' k x p
+    c, s = xp.cos(theta), xp.sin(theta)
+    return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
+
+
+def closest_rim_angle(
+    rim: RimSeries, cx: Any, cy: Any, v: Any, xp: SimpleNamespace, steps: int = NEWTON_STEPS
+) -> Any:
+    """Rim angle of the rim point closest to (cx, cy) [rad], by Newton from the guess ``v``."""
+    for _ in range(steps):
+        (rx, ry), (r1x, r1y), (r2x, r2y) = rim.components(v, 2, xp=xp)
+        ex, ey = rx - cx, ry - cy
+        v = v - (ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y)
+    return v
+
+
+def box_pose(
+    rim: RimSeries, v: Any, depth: float, xp: SimpleNamespace
+) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
+    """(x, y, qw, qz, tx, ty, kappa) of a box body whose face is tangent to the rim at ``v``.
+
+    The box centre lies ``depth`` (its half-depth) inside the rim along -n_out = (ty, -tx); its
+    orientation is the rotation about z by the tangent's angle (quaternion qw + qz k). The unit
+    tangent (tx, ty), plate frame, is returned for the force and slip projections, and the rim's
+    signed curvature there [1/m] for :func:`impedance`.
+    """
+    (rx, ry), (r1x, r1y), (r2x, r2y) = rim.components(v, 2, xp=xp)
+    norm = xp.hypot(r1x, r1y)
+    tx, ty = r1x / norm, r1y / norm
+    kappa = (r1y * r2x - r1x * r2y) / (norm * norm * norm)  # clockwise: convex arcs turn right
+    half = 0.5 * xp.atan2(ty, tx)
+    return rx + depth * ty, ry - depth * tx, xp.cos(half), xp.sin(half), tx, ty, kappa
+
+
+def impedance_rule(model: Any, g: float) -> tuple[float, float, float, float] | None:
+    """The ``rule`` of :func:`impedance` for a compiled model: (g, the pairs' solimp dmin,
+    floor, safety) from its ``butterfly_impedance`` numeric, or None when adaptation is off."""
+    names = [model.numeric(i).name for i in range(model.nnumeric)]
+    if "butterfly_impedance" not in names or not model.npair:
+        return None
+    adaptive, safety, floor = model.numeric("butterfly_impedance").data.tolist()
+    return (g, float(model.pair_solimp[0, 0]), floor, safety) if adaptive else None
+
+
+def impedance(
+    theta: Any,
+    dtheta: Any,
+    cx: Any,
+    cy: Any,
+    vx: Any,
+    vy: Any,
+    tx: Any,
+    ty: Any,
+    kappa: Any,
+    radius: float,
+    rule: tuple[float, float, float, float],
+    xp: SimpleNamespace,
+) -> Any:
+    """The contact impedance d for this step: stiff where the rim stays put, softer where the
+    ball must accelerate away from the flat face to follow the rim.
+
+    MuJoCo's soft contact blends the free and the reference acceleration, a = (1 - d) a0 +
+    d a_ref; in contact its reference is never negative, so its normal force cannot fall below
+    about d m a0 (a0 the free acceleration into the plate, here gravity's share). A flat face
+    standing in for a rim that curves away and turns with the plates must let the ball move
+    away from it at c = kappa_rho s'^2 + n . (theta'^2 c - 2 theta' k x v) (curvature of the
+    ball-centre curve; centrifugal and Coriolis terms of the turning plates): the true normal
+    force m (a0 - c) is below that floor, and the contact chatters, once c > (1 - d) a0. So
+    d = clip(1 - safety c / a0, d_low, d_high): the stiff solimp where c is small (locked or
+    slow plates keep their rolling fidelity), as soft as the kinematics demand at speed.
+
+    ``rule`` is (g [m/s^2], d_high, d_low, safety); the ball state is plate-frame (see
+    :func:`plate_frame`), the tangent and curvature those of :func:`box_pose`.
+    """
+    g, d_high, d_low, safety = rule
+    nx, ny = -ty, tx
+    kappa_rho = kappa / (1.0 + radius * kappa)  # the ball-centre curve's curvature
+    s_dot = vx * tx + vy * ty
+    away = (
+        nx * (dtheta * dtheta * cx + 2.0 * dtheta * vy)
+        + ny * (dtheta * dtheta * cy - 2.0 * dtheta * vx)
+        + kappa_rho * s_dot * s_dot
+    )
+    into = g * (xp.sin(theta) * nx + xp.cos(theta) * ny)  # gravity along -n_out, world frame
+    ratio = xp.clip(away, 0.0, math.inf) / xp.clip(into, 1e-6, math.inf)
+    return xp.clip(1.0 - safety * ratio, d_low, d_high)
+
+
+def ball_angle(
+    cx: Any, cy: Any, vx: Any, vy: Any, turns: Any, last_phi: Any, xp: SimpleNamespace
+) -> tuple[Any, Any, Any]:
+    """(phi, phi', turns) from the plate-frame ball state; phi is unwrapped against
+    ``last_phi`` (the previous reading) so that it grows continuously past 2 pi."""
+    raw = xp.atan2(cx, cy)
+    turns = turns - TWO_PI * xp.round((raw + turns - last_phi) / TWO_PI)
+    return raw + turns, (vx * cy - vy * cx) / (cx * cx + cy * cy), turns
+
+
+def ball_spin(qw: Any, qx: Any, qy: Any, qz: Any, wx: Any, wy: Any, wz: Any) -> Any:
+    """World z-component of the ball's angular velocity [rad/s] from its orientation
+    quaternion and the free joint's body-frame angular velocity (the z row of the rotation
+    matrix times omega_body)."""
+    return (
+        2 * (qx * qz - qw * qy) * wx
+        + 2 * (qy * qz + qw * qx) * wy
+        + (1 - 2 * (qx * qx + qy * qy)) * wz
+    )
+
+
+def slip_speed(vx: Any, vy: Any, tx: Any, ty: Any, spin: Any, dtheta: Any, radius: float) -> Any:
+    """Speed of the ball's contact point relative to the plates along the rim [m/s]:
+    |s' + R (omega_b - theta')| with s' the plate-frame speed along the tangent (tx, ty)."""
+    return abs(vx * tx + vy * ty + radius * (spin - dtheta))
+
+
+def ball_pose_from_state(geometry: RimGeometry, radius: float, states: ArrayLike) -> dict:
+    """Ball position, velocity and spin in the world for generalized states (n, 4), in contact
+    and rolling without slip; also the rim angle and the branch of phi (for unwrapping).
+
+    Returns arrays of shape (n,): ``x, y, vx, vy, spin, vartheta, turns``.
+    """
+    x = np.atleast_2d(np.asarray(states, dtype=float))
+    theta, phi, dtheta, dphi = x.T
+    geo = geometry.evaluate(phi)
+    c, s = np.cos(theta), np.sin(theta)
+    rho, tau = geo.rho, geo.tau
+    # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
+    vpx = -dtheta * rho[:, 1] + geo.ds * dphi * tau[:, 0]
+    vpy = dtheta * rho[:, 0] + geo.ds * dphi * tau[:, 1]
+    return {
+        "x": c * rho[:, 0] - s * rho[:, 1],
+        "y": s * rho[:, 0] + c * rho[:, 1],
+        "vx": c * vpx - s * vpy,
+        "vy": s * vpx + c * vpy,
+        "spin": dtheta - geo.ds * dphi / radius,
+        "vartheta": geo.vartheta,
+        "turns": phi - np.arctan2(rho[:, 0], rho[:, 1]),
+    }

@@ -1,0 +1,156 @@
+"""The log of a closed-loop episode: arrays per logged control step, metadata, the summary.
+
+A log is written as two files beside each other: ``STEM.npz`` (the arrays) and
+``STEM.meta.json`` (parameters, orbit, controller, MuJoCo version, seed, settings and the
+summary), each atomically. :func:`load_log` reads both back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import Outputs
+from butterfly_mj.mujoco.termination import Termination
+
+__all__ = ["EpisodeLog", "load_log", "log_paths"]
+
+Array = NDArray[np.float64]
+TWO_PI = 2.0 * math.pi
+
+
+def log_paths(stem: str | Path) -> tuple[Path, Path]:
+    """(arrays, metadata) files of a log ``stem`` (a trailing .npz is accepted)."""
+    stem = Path(stem)
+    if stem.suffix == ".npz":
+        stem = stem.with_suffix("")
+    return stem.with_name(stem.name + ".npz"), stem.with_name(stem.name + ".meta.json")
+
+
+@dataclasses.dataclass
+class EpisodeLog:
+    """Per-logged-step record of an episode (arrays of length n) and its metadata.
+
+    Attributes
+    ----------
+    t : (n,) times [s]; state : (n, 4); torque : (n,) [N m];
+    Fn, Fs : (n, 2) MuJoCo's force on the ball from the front and back plate [N], solved at the
+    logged state; contacts : (n,) number of ball-plate contacts; slip : (n,) [m/s];
+    ball_z : (n,) [m]; x_perp : (n, 3) transverse coordinates (NaN if the controller has none);
+    Fn_analytic, Fs_analytic : (n,) Lagrange multipliers on the same states and torques [N].
+    terminated_reason : str or None
+        Why the episode ended early (:data:`~butterfly_mj.mujoco.termination.REASONS`).
+    without_contact_max_s : float
+        Longest time without a ball-plate contact, counted at every physics step [s].
+    contact_drops : int
+        Physics steps (after settling) that ended without a ball-plate contact.
+    """
+
+    t: Array
+    state: Array
+    torque: Array
+    Fn: Array
+    Fs: Array
+    contacts: Array
+    slip: Array
+    ball_z: Array
+    x_perp: Array
+    Fn_analytic: Array
+    Fs_analytic: Array
+    terminated_reason: str | None
+    wall_time_s: float
+    cpu_time_s: float
+    physics_steps: int
+    contact_drops: int
+    metadata: dict[str, Any]
+    period_s: float | None = None
+
+    ARRAYS = (
+        "t",
+        "state",
+        "torque",
+        "Fn",
+        "Fs",
+        "contacts",
+        "slip",
+        "ball_z",
+        "x_perp",
+        "Fn_analytic",
+        "Fs_analytic",
+    )
+
+    @property
+    def termination(self) -> Termination:
+        return Termination(**self.metadata["termination"])
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time [s] (to the end of the last physics step)."""
+        return self.physics_steps * float(self.metadata["timestep_s"])
+
+    def transverse_norm_over(self, window_s: float) -> float | None:
+        """Largest |x_perp| over the last ``window_s`` of the episode (None without x_perp)."""
+        if not self.t.size or not np.all(np.isfinite(self.x_perp)):
+            return None
+        last = self.t >= self.duration_s - window_s - 1e-9
+        return float(np.max(np.linalg.norm(self.x_perp[last], axis=1))) if last.any() else None
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary of ``butterfly-mj episode``."""
+        rule = self.termination
+        duration = self.duration_s
+        settled = self.t >= rule.settle_s
+        fn_total = self.Fn.sum(axis=1)
+        laps = (self.state[-1, 1] - self.state[0, 1]) / TWO_PI if self.t.size else 0.0
+        wall, cpu = self.wall_time_s, self.cpu_time_s
+        out: dict[str, Any] = {
+            "duration_s": duration,
+            "periods_completed": int(max(0.0, math.floor(laps + 1e-9))),
+            "terminated_reason": self.terminated_reason,
+            "verdict": rule.verdict(
+                self.terminated_reason, self.transverse_norm_over(rule.judge_window_s)
+            ),
+            "lost_contact": self.contact_drops > 0
+            or self.terminated_reason in ("lost_contact", "ball_fell"),
+            "contact_drops": self.contact_drops,
+            "Fn_min_N": float(np.min(fn_total[settled])) if settled.any() else None,
+            "transverse_norm_last_period": self.transverse_norm_over(self.period_s or duration),
+            "realtime_factor": duration / wall if wall > 0 else None,
+            "steps_per_second": self.physics_steps / wall if wall > 0 else None,
+            "cpu_s_per_sim_s": cpu / duration if duration > 0 else None,
+            "slip_speed_max": float(np.max(self.slip)) if self.t.size else None,
+            "torque_peak_Nm": float(np.max(np.abs(self.torque))) if self.t.size else None,
+            "ball_z_max_m": float(np.max(np.abs(self.ball_z))) if self.t.size else None,
+        }
+        return out
+
+    def save(self, stem: str | Path) -> tuple[Path, Path]:
+        """Write ``STEM.npz`` (arrays) and ``STEM.meta.json`` (metadata and summary)."""
+        with Outputs() as out:
+            self.save_to(out, stem)
+            npz, meta = out.commit()
+        return npz, meta
+
+    def save_to(self, out: Outputs, stem: str | Path) -> None:
+        """Stage the two files of :meth:`save` in ``out`` (published with its other files)."""
+        npz, meta = log_paths(stem)
+        out.npz(npz, **{name: getattr(self, name) for name in self.ARRAYS})
+        out.json(meta, {**self.metadata, "summary": self.summary()})
+
+
+def load_log(stem: str | Path) -> tuple[dict[str, Array], dict[str, Any]]:
+    """Arrays and metadata of a saved episode log."""
+    npz, meta = log_paths(stem)
+    try:
+        with np.load(npz) as data:
+            arrays = {k: data[k] for k in data.files}
+        return arrays, json.loads(meta.read_text())
+    except FileNotFoundError as exc:
+        raise UserInputError(f"log {stem}: {exc.filename} not found") from None

@@ -1,0 +1,208 @@
+"""Many closed-loop episodes at once: batched MuJoCo, the episode rule, live-only stepping.
+
+:func:`run_sweep` runs one episode per initial state under a vectorised controller
+(``controller((n, 4) states) -> (n,) torques``, with ``transverse``), in chunks of
+:class:`~butterfly_mj.mujoco.batch.BatchRunner`. Every episode is ended by the same
+:class:`~butterfly_mj.mujoco.termination.Termination` as a single episode with the same
+:class:`~butterfly_mj.mujoco.episode.EpisodeConfig`, and gets the same verdict. Between steps only
+the live simulations are processed (most starts of a region-of-attraction grid lose contact within
+a second, and finished simulations are not stepped again).
+
+Per episode it records the verdict and metrics: the largest transverse norm over the judging
+window, the time after which the transverse norm stayed below the tolerance, the smallest normal
+force (from the ball's acceleration: m (a - g) is the summed contact force), the largest slip speed
+and torque.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.model.xp import VECTOR
+from butterfly_mj.mujoco.batch import BatchRunner
+from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, termination_for
+from butterfly_mj.mujoco.termination import REASONS, VERDICTS
+
+__all__ = ["SweepResult", "run_sweep"]
+
+Array = NDArray[np.float64]
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """Outcome per initial state (arrays of length n).
+
+    Attributes
+    ----------
+    states : (n, 4) initial states.
+    verdict : (n,) str, one of :data:`~butterfly_mj.mujoco.termination.VERDICTS`.
+    transverse_norm_final : (n,) largest |x_perp| over the judging window (NaN if ended early).
+    time_to_converge_s : (n,) time after which |x_perp| stayed at most the tolerance (NaN if never).
+    Fn_min_N, slip_max, torque_peak_Nm : (n,) over the episode (after settling).
+    end_time_s : (n,) when the episode ended [s].
+    physics_steps : int
+        Episode-steps really simulated (the sum over episodes).
+    """
+
+    states: Array
+    verdict: NDArray[np.str_]
+    transverse_norm_final: Array
+    time_to_converge_s: Array
+    Fn_min_N: Array
+    slip_max: Array
+    torque_peak_Nm: Array
+    end_time_s: Array
+    physics_steps: int
+
+    @property
+    def attracted(self) -> NDArray[np.bool_]:
+        return self.verdict == "attracted"
+
+    def counts(self) -> dict[str, int]:
+        return {v: int(np.sum(self.verdict == v)) for v in VERDICTS}
+
+    def columns(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def run_sweep(
+    params,
+    model: mujoco.MjModel,
+    controller,
+    states: Array,
+    config: EpisodeConfig | None = None,
+    *,
+    batch_size: int = 1024,
+    nthread: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """One episode from each initial state (n, 4); see the module docstring."""
+    config = config or EpisodeConfig()
+    states = np.asarray(states, dtype=float).reshape(-1, 4)
+    n_all = states.shape[0]
+    out = {
+        name: np.full(n_all, np.nan)
+        for name in ("transverse_norm_final", "time_to_converge_s", "Fn_min_N")
+    }
+    out.update(slip_max=np.zeros(n_all), torque_peak_Nm=np.zeros(n_all), end_time_s=np.zeros(n_all))
+    verdict = np.empty(n_all, dtype=object)
+    total_steps = 0
+    for start in range(0, n_all, batch_size):
+        chunk = slice(start, min(start + batch_size, n_all))
+        part, steps = _run_chunk(
+            params, model, controller, states[chunk], config, nthread, progress
+        )
+        for name, values in part.items():
+            if name == "verdict":
+                verdict[chunk] = values
+            else:
+                out[name][chunk] = values
+        total_steps += steps
+    return SweepResult(states=states, verdict=verdict.astype(str), physics_steps=total_steps, **out)
+
+
+def _run_chunk(params, model, controller, states, config, nthread, progress):
+    n = states.shape[0]
+    runner = BatchRunner(params, model, n, nthread)
+    runner.set_states(states)
+    dt = float(model.opt.timestep)
+    rule = termination_for(params, dt, config)
+    per_control = control_substeps(dt, config.control_rate)
+    n_steps = int(round(config.duration / dt))
+    judge_from = n_steps - int(round(rule.judge_window_s / dt))
+    settle = rule.settle_steps
+    qacc = runner.batch.bind("qacc")
+    bv = runner._bv
+    mass, gravity_y = params.m, -params.g
+    reason = np.zeros(n, dtype=int)
+    end = np.full(n, n_steps)
+    without = np.zeros(n, dtype=int)
+    worst = np.zeros(n)
+    last_bad = np.zeros(n)
+    fn_min = np.full(n, np.inf)
+    slip_max = np.zeros(n)
+    torque_peak = np.zeros(n)
+    torque = np.zeros(n)
+    slip = np.zeros(n)
+    alive = np.arange(n)
+    limit = config.torque_limit
+    steps_done = 0
+    for step in range(n_steps):
+        if not alive.size:
+            break
+        control = step % per_control == 0
+        if control:
+            x = runner.get_states(alive)
+            finite = np.all(np.isfinite(x), axis=1)
+            if not finite.all():
+                reason[alive[~finite]] = 1
+                end[alive[~finite]] = step
+                alive, x = alive[finite], x[finite]
+                if not alive.size:
+                    break
+            u = np.asarray(controller(x), dtype=float).reshape(-1)
+            if limit is not None:
+                u = np.clip(u, -limit, limit)
+            torque[alive] = u
+            norm = np.linalg.norm(controller.transverse(x), axis=1)
+            last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
+            if step >= judge_from:
+                worst[alive] = np.maximum(worst[alive], norm)
+        runner.update_contact_geometry(alive)
+        if control:
+            slip[alive] = runner.slip_speeds(alive)
+        runner.advance(torque[alive], alive)
+        steps_done += alive.size
+        if step >= settle:
+            # The summed contact force on the ball, solved at the state before the step, along the
+            # outward normal n_out = k x tau of that state's tangent (world frame).
+            tx, ty = runner.world_tangents(alive)
+            ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
+            fn = mass * (-(ax) * ty + (ay - gravity_y) * tx)
+            fn_min[alive] = np.minimum(fn_min[alive], fn)
+            slip_max[alive] = np.maximum(slip_max[alive], slip[alive])
+            torque_peak[alive] = np.maximum(torque_peak[alive], np.abs(torque[alive]))
+        without[alive] = rule.count_without_contact(
+            without[alive], runner.ncon[alive], step, VECTOR
+        )
+        code = rule.reason_code(
+            step=step,
+            finite=True,
+            warned=runner.warnings(alive) > 0,
+            slip=slip[alive] if control else 0.0,
+            without=without[alive],
+            ball_y=runner.ball_heights(alive),
+            xp=VECTOR,
+        )
+        ended = code > 0
+        if ended.any():
+            reason[alive[ended]] = code[ended]
+            end[alive[ended]] = step + 1
+            alive = alive[~ended]
+        if progress is not None and step % 100 == 99:
+            progress(100 * n)
+    verdict = np.array(
+        [
+            REASONS[r] if r else ("attracted" if w <= rule.converge_tol else "not_converged")
+            for r, w in zip(reason, worst, strict=True)
+        ],
+        dtype=object,
+    )
+    finished = reason == 0
+    converged_at = np.where(finished & (verdict == "attracted"), last_bad + dt, np.nan)
+    part = {
+        "verdict": verdict,
+        "transverse_norm_final": np.where(finished, worst, np.nan),
+        "time_to_converge_s": converged_at,
+        "Fn_min_N": np.where(np.isfinite(fn_min), fn_min, np.nan),
+        "slip_max": slip_max,
+        "torque_peak_Nm": torque_peak,
+        "end_time_s": end * dt,
+    }
+    return part, steps_done

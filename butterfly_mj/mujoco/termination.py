@@ -1,0 +1,144 @@
+"""When an episode ends, and what its verdict is: one rule for single episodes and sweeps.
+
+:class:`Termination` is evaluated after every physics step, on one simulation (Python floats and
+``SCALAR``) or many at once (arrays and ``VECTOR``), with the same code. An episode ends, the
+first matching reason in this order, when
+
+* ``diverged`` - the state is not finite, or MuJoCo raised a warning;
+* ``slip`` - the slip speed exceeds ``slip_threshold`` [m/s] (checked at control steps, where the
+  state is read);
+* ``lost_contact`` - no ball-plate contact for more than ``lost_contact_s``;
+* ``ball_fell`` - the ball centre is below every point the plates can reach.
+
+Contact and slip are not judged during the first ``settle_s``: a state set exactly touching gets
+its contacts on the first steps. An episode that runs to its end is ``attracted`` when the largest
+transverse norm over its last ``judge_window_s`` is at most ``converge_tol``, else
+``not_converged`` (:meth:`Termination.verdict`).
+
+>>> rule = Termination.for_robot(0.25, timestep=0.001)
+>>> rule.lost_contact_steps, rule.settle_steps
+(20, 5)
+>>> REASONS[rule.reason_code(step=10, finite=True, warned=False, slip=0.0, without=21,
+...                          ball_y=0.1, xp=SCALAR)]
+'lost_contact'
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+from typing import Any
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.xp import SCALAR, VECTOR
+
+__all__ = ["Termination", "REASONS", "VERDICTS", "SCALAR", "VECTOR"]
+
+#: Reason codes (index) of an early end; 0 means the episode goes on.
+REASONS = (None, "diverged", "slip", "lost_contact", "ball_fell")
+#: Every verdict an episode can get.
+VERDICTS = ("attracted", "not_converged", "diverged", "slip", "lost_contact", "ball_fell")
+DIVERGED, SLIP, LOST_CONTACT, BALL_FELL = 1, 2, 3, 4
+
+
+@dataclasses.dataclass(frozen=True)
+class Termination:
+    """The end rule of an episode (see the module docstring).
+
+    Attributes
+    ----------
+    fall_below : float
+        World height [m] under which the ball has left the robot.
+    timestep : float
+        Physics time step [s].
+    lost_contact_s, slip_threshold, settle_s : float
+        [s], [m/s], [s].
+    converge_tol : float
+        Transverse-norm bound of an attracted episode.
+    judge_window_s : float
+        Length of the final window in which convergence is judged [s].
+    """
+
+    fall_below: float
+    timestep: float
+    lost_contact_s: float = 0.02
+    slip_threshold: float = 0.01
+    settle_s: float = 0.005
+    converge_tol: float = 0.05
+    judge_window_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("timestep", "lost_contact_s", "slip_threshold", "converge_tol"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise UserInputError(f"{name}: must be positive and finite, got {value!r}")
+        for name in ("settle_s", "judge_window_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise UserInputError(f"{name}: must be non-negative and finite, got {value!r}")
+
+    @classmethod
+    def for_robot(cls, reach: float, *, timestep: float, **settings: float) -> Termination:
+        """The rule for a robot whose ball centre stays within ``reach`` [m] of the hinge."""
+        return cls(fall_below=-reach, timestep=timestep, **settings)
+
+    @property
+    def lost_contact_steps(self) -> int:
+        """Physics steps without contact that end an episode (more than this many)."""
+        return int(round(self.lost_contact_s / self.timestep))
+
+    @property
+    def settle_steps(self) -> int:
+        return int(round(self.settle_s / self.timestep))
+
+    def count_without_contact(self, without: Any, ncon: Any, step: int, xp: SimpleNamespace) -> Any:
+        """Consecutive physics steps without a ball-plate contact, after the settling time."""
+        if step < self.settle_steps:
+            return 0 * without
+        return xp.where(ncon == 0, without + 1, 0 * without)
+
+    def reason_code(
+        self,
+        *,
+        step: int,
+        finite: Any,
+        warned: Any,
+        slip: Any,
+        without: Any,
+        ball_y: Any,
+        xp: SimpleNamespace,
+    ) -> Any:
+        """Index into :data:`REASONS` (0: go on) after physics step ``step``.
+
+        ``finite`` and ``warned`` are booleans (or boolean arrays), ``slip`` the slip speed at the
+        last control step [m/s], ``without`` the count of :meth:`count_without_contact` and
+        ``ball_y`` the ball centre's world height [m].
+        """
+        settled = step >= self.settle_steps
+        w = xp.where
+        return w(
+            (finite == 0) | (warned != 0),
+            DIVERGED,
+            w(
+                (slip > self.slip_threshold) & settled,
+                SLIP,
+                w(
+                    without > self.lost_contact_steps,
+                    LOST_CONTACT,
+                    w(ball_y < self.fall_below, BALL_FELL, 0),
+                ),
+            ),
+        )
+
+    def verdict(self, reason: str | None, transverse_norm_last: float | None) -> str:
+        """The verdict of an episode from its end reason and the largest transverse norm over
+        its last ``judge_window_s`` (None when the controller has no transverse coordinates)."""
+        if reason is not None:
+            return reason
+        if transverse_norm_last is not None and transverse_norm_last <= self.converge_tol:
+            return "attracted"
+        return "not_converged"
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)

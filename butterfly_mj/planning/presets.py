@@ -1,0 +1,172 @@
+"""Named orbits: a VHC of a family and the initial condition of its periodic motion.
+
+:data:`PRESETS`: ``report`` (a = 0.585, b = 0.105, phi0 = 0, phidot0 = 1.9; infeasible with the
+physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975) and ``designed`` (the result
+of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`).
+
+>>> from butterfly_mj.model.params import RobotParams
+>>> orbit = orbit_from_preset(RobotParams(), "surov2015")
+>>> round(orbit.period, 3)
+4.284
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from butterfly_mj import cache
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.orbit import PeriodicOrbit, plan_orbit
+from butterfly_mj.planning.reduced import ReducedDynamics
+from butterfly_mj.planning.vhc import VHC, ReportFamily, Surov2015
+
+__all__ = ["Preset", "PRESETS", "FAMILIES", "OrbitSpec", "make_vhc", "orbit_from_preset"]
+
+#: VHC families a preset or a design candidate can name.
+FAMILIES = ("report", "surov2015")
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """A named VHC with the initial condition of its orbit."""
+
+    name: str
+    family: str  # "report" or "surov2015"
+    a: float
+    b: float
+    phi0: float
+    phidot0: float
+    note: str
+
+
+PRESETS: dict[str, Preset] = {
+    "report": Preset(
+        "report",
+        "report",
+        0.585,
+        0.105,
+        0.0,
+        1.9,
+        "the report's eq. 3.13-3.14; violates condition 3.7 with the physical rolling radius",
+    ),
+    "surov2015": Preset(
+        "surov2015", "surov2015", -0.03, 0.0, 0.0, 0.975, "Surov et al., ICRA 2015 (eq. 3.10)"
+    ),
+    # Found by `butterfly-mj design` with its defaults (margin 0.25, floor 0.5 rad/s,
+    # F_n >= 0.5 m g, |F_s|/F_n <= 0.3); the report's own family cannot beat surov2015 there.
+    "designed": Preset(
+        "designed",
+        "surov2015",
+        -0.0082178,
+        0.0,
+        0.0,
+        0.50002,
+        "butterfly-mj design: the slowest rotation meeting the default margins",
+    ),
+}
+
+
+def make_vhc(family: str, a: float, b: float, geometry: RimGeometry) -> VHC:
+    """Build a VHC of a named family (:data:`FAMILIES`)."""
+    if family == "report":
+        return ReportFamily(a, b)
+    if family == "surov2015":
+        return Surov2015(a, geometry)
+    raise UserInputError(f"family: expected one of {', '.join(FAMILIES)}, got {family!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class OrbitSpec:
+    """Which orbit to plan: a preset (or ``"family"``, the report's family) and overrides.
+
+    Attributes
+    ----------
+    vhc : str
+        A name of :data:`PRESETS`, or ``"family"`` (theta = phi + a sin 2phi + b sin 4phi, which
+        needs ``a`` and ``phidot0``).
+    a, b : float or None
+        Family parameters overriding the preset's (``b`` belongs to the report family only).
+    phi0, phidot0 : float or None
+        Initial condition overriding the preset's [rad, rad/s].
+    """
+
+    vhc: str = setting(
+        "designed",
+        "orbit preset; 'family' is theta = phi + a sin2phi + b sin4phi with --a, --b, --phidot0",
+        choices=(*PRESETS, "family"),
+    )
+    a: float | None = setting(
+        None, "family parameter a (overrides the preset's)", lo=-10, hi=10, optional=True
+    )
+    b: float | None = setting(
+        None, "family parameter b (report family only)", lo=-10, hi=10, optional=True
+    )
+    phi0: float | None = setting(None, "initial ball angle [rad]", lo=-100, hi=100, optional=True)
+    phidot0: float | None = setting(
+        None, "initial ball speed [rad/s]", lo=0, hi=100, open_lo=True, optional=True
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+
+    def resolve(self) -> tuple[str, float, float, float, float]:
+        """(family, a, b, phi0, phidot0), validated; errors name the CLI flags."""
+        if self.vhc == "family":
+            if self.a is None or self.phidot0 is None:
+                raise UserInputError("--vhc family: needs --a A (and --b B) and --phidot0 V")
+            preset = Preset("family", "report", self.a, self.b or 0.0, 0.0, self.phidot0, "")
+        elif self.vhc in PRESETS:
+            preset = PRESETS[self.vhc]
+        else:
+            raise UserInputError(
+                f"--vhc: unknown orbit {self.vhc!r} (known: {', '.join([*PRESETS, 'family'])})"
+            )
+        if self.b is not None and preset.family != "report":
+            raise UserInputError(
+                f"--b: the {preset.family} family has no parameter b (only --a); --b belongs to"
+                " the report family"
+            )
+        values = (
+            preset.a if self.a is None else self.a,
+            preset.b if self.b is None else self.b,
+            preset.phi0 if self.phi0 is None else self.phi0,
+            preset.phidot0 if self.phidot0 is None else self.phidot0,
+        )
+        for flag, value in zip(("--a", "--b", "--phi0", "--phidot0"), values, strict=True):
+            if not math.isfinite(value):
+                raise UserInputError(f"{flag}: must be finite, got {value}")
+        return (preset.family, *values)
+
+    def reduced(self, params: RobotParams) -> tuple[ReducedDynamics, float, float]:
+        """The reduced dynamics of the VHC on ``params`` and the initial condition."""
+        family, a, b, phi0, phidot0 = self.resolve()
+        geometry = RimGeometry.from_params(params)
+        return ReducedDynamics(params, make_vhc(family, a, b, geometry), geometry), phi0, phidot0
+
+    def describe(self) -> dict[str, Any]:
+        family, a, b, phi0, phidot0 = self.resolve()
+        out: dict[str, Any] = {"name": self.vhc, "family": family, "a": a}
+        if family == "report":
+            out["b"] = b
+        return {**out, "phi0": phi0, "phidot0": phidot0}
+
+    def plan(self, params: RobotParams) -> PeriodicOrbit:
+        """The periodic orbit on ``params`` (from the set-up cache when it was planned before)."""
+        self.resolve()  # validate before any work
+
+        def compute() -> PeriodicOrbit:
+            reduced, phi0, phidot0 = self.reduced(params)
+            return plan_orbit(reduced, phi0, phidot0)
+
+        inputs = {"params": params.to_dict(), "orbit": self.describe()}
+        return cache.cached("orbit", inputs, compute)
+
+
+def orbit_from_preset(params: RobotParams, name: str) -> PeriodicOrbit:
+    """Plan the orbit of a named preset (:data:`PRESETS`) on the robot ``params``."""
+    return OrbitSpec(name).plan(params)

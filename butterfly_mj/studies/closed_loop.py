@@ -1,0 +1,127 @@
+"""The analytic closed loop: the constrained (excessive-coordinate) model under a controller.
+
+:func:`simulate_closed_loop` integrates the constrained model with the controller's torque from
+the orbit or from rest and summarises it as ``butterfly-mj simulate`` reports it: the transverse
+norm (final, largest, over the last period), whether it converged (the last period's norm within
+``tol``), the normal-force multiplier F_n and the torque. The controller is any callable
+``controller(state) -> torque`` with ``transverse(states)`` and ``describe()``; this module does
+not import :mod:`controllers`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import Report
+from butterfly_mj.model.analytic_sim import ExcessiveRun, simulate_excessive
+from butterfly_mj.model.dynamics import ExcessiveModel
+from butterfly_mj.model.params import RobotParams
+from butterfly_mj.planning.orbit import PeriodicOrbit
+
+__all__ = [
+    "START_STATES",
+    "start_state",
+    "simulate_closed_loop",
+    "simulate_report",
+    "plot_closed_loop",
+]
+
+Array = NDArray[np.float64]
+START_STATES = ("orbit", "rest")
+
+
+def start_state(orbit: PeriodicOrbit, start: str) -> Array:
+    """The initial generalized state: on the orbit at phi0, or at rest (q = 0)."""
+    if start == "orbit":
+        return orbit.state(np.array(orbit.phi0))
+    if start == "rest":
+        return np.zeros(4)
+    raise UserInputError(f"--start: expected one of {', '.join(START_STATES)}, got {start!r}")
+
+
+def simulate_closed_loop(
+    params: RobotParams,
+    orbit: PeriodicOrbit,
+    controller,
+    *,
+    start: str = "orbit",
+    duration: float = 10.0,
+    tol: float = 1e-3,
+    sample_rate: float = 200.0,
+) -> tuple[dict[str, Any], ExcessiveRun, Array]:
+    """Run the analytic closed loop; returns the summary, the run and x_perp (n, 3)."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise UserInputError(f"--duration: must be positive, got {duration}")
+    if not (np.isfinite(tol) and tol > 0):
+        raise UserInputError(f"--tol: must be positive, got {tol}")
+    x0 = start_state(orbit, start)
+    run = simulate_excessive(
+        ExcessiveModel(params),
+        x0,
+        duration,
+        torque=lambda t, x: controller(x),
+        rtol=1e-10,
+        atol=1e-12,
+        sample_rate=sample_rate,
+    )
+    x_perp = controller.transverse(run.states)
+    norm = np.linalg.norm(x_perp, axis=1)
+    last = run.t >= run.t[-1] - min(orbit.period, run.t[-1] / 2)
+    Fn = run.forces[:, 0]
+    summary = {
+        "model": "analytic",
+        "start": start,
+        "duration_s": float(run.t[-1]),
+        "converged": bool(np.max(norm[last]) <= tol),
+        "transverse_norm_final": float(norm[-1]),
+        "transverse_norm_max": float(np.max(norm)),
+        "transverse_norm_last_period": float(np.max(norm[last])),
+        "Fn_min_N": float(np.min(Fn)),
+        "lost_contact": bool(np.any(Fn <= 0)),
+        "torque_peak_Nm": float(np.max(np.abs(run.torque))),
+        "phidot_min": float(np.min(run.states[:, 3])),
+        "controller": controller.describe(),
+    }
+    return summary, run, x_perp
+
+
+def plot_closed_loop(run: ExcessiveRun, x_perp: Array, title: str):
+    """Transverse coordinates, normal force, torque and the phase plane of a closed-loop run."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
+    ax = axes[0, 0]
+    for i, name in enumerate(["y", "y'", "z"]):
+        ax.plot(run.t, x_perp[:, i], label=name)
+    ax.set(xlabel="t [s]", title="transverse coordinates")
+    ax.legend()
+    ax = axes[0, 1]
+    ax.plot(run.t, run.forces[:, 0] * 1e3)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set(xlabel="t [s]", ylabel="F_n [mN]", title="normal force multiplier (> 0: contact)")
+    ax = axes[1, 0]
+    ax.plot(run.t, run.torque * 1e3)
+    ax.set(xlabel="t [s]", ylabel="u [mN m]", title="plate torque")
+    ax = axes[1, 1]
+    ax.plot(np.mod(run.states[:, 1], 2 * np.pi), run.states[:, 3], ".", ms=1)
+    ax.set(xlabel="phi mod 2pi [rad]", ylabel="phi' [rad/s]", title="phase plane")
+    fig.suptitle(title)
+    return fig
+
+
+def simulate_report(
+    params: RobotParams, orbit: PeriodicOrbit, controller, vhc: dict, **kwargs: Any
+) -> Report:
+    """The ``butterfly-mj simulate`` report (``kwargs`` of :func:`simulate_closed_loop`)."""
+    summary, run, x_perp = simulate_closed_loop(params, orbit, controller, **kwargs)
+    start = summary["start"]
+    figure = lambda: plot_closed_loop(run, x_perp, f"analytic closed loop from {start}")  # noqa: E731
+    return Report(
+        f"simulate --model analytic --start {start}",
+        {**summary, "vhc": vhc},
+        {f"simulate_{start}.png": figure},
+    )

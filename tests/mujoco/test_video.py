@@ -1,0 +1,72 @@
+import json
+
+import cv2
+import numpy as np
+
+from butterfly_mj.cli import main
+
+
+def test_episode_video_and_json_contract(tmp_path):
+    video, out = tmp_path / "ep.mp4", tmp_path / "ep.json"
+    argv = [
+        "episode",
+        "--duration",
+        "1.0",
+        "--video",
+        str(video),
+        "--fps",
+        "20",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--json",
+        str(out),
+        "--no-progress",
+    ]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    for key in (
+        "duration_s",
+        "periods_completed",
+        "terminated_reason",
+        "lost_contact",
+        "Fn_min_N",
+        "transverse_norm_last_period",
+        "realtime_factor",
+        "steps_per_second",
+    ):
+        assert key in data
+    cap = cv2.VideoCapture(str(video))
+    frames = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(frame)
+    assert len(frames) == 20 and frames[0].shape == (120, 160, 3)
+
+    # The ball moves on the image (its red pixels, away from the overlay and the inset), by about
+    # what the episode says it rolled; the overlay text is drawn (bright pixels top-left).
+    def ball_centre(frame):
+        hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
+        red = (hsv[..., 0] < 10) | (hsv[..., 0] > 170)
+        mask = red & (hsv[..., 1] > 120) & (hsv[..., 2] > 80)
+        mask[:35, :] = False  # overlay text
+        mask[-50:, -70:] = False  # phase inset
+        ys, xs = np.nonzero(mask)
+        assert xs.size > 5, "no ball pixels found"
+        return np.array([xs.mean(), ys.mean()])
+
+    shift = np.linalg.norm(ball_centre(frames[-1]) - ball_centre(frames[0]))
+    assert shift > 4.0  # px; about 10 px for the designed orbit's first second at this size
+    assert frames[5][5:30, 5:60].max() > 200
+
+
+def test_bad_video_options_exit_2_and_write_nothing(tmp_path, capsys):
+    argv = ["episode", "--duration", "0.1", "--video", str(tmp_path / "v.mp4"), "--no-progress"]
+    assert main(argv + ["--width", "5000"]) == 2
+    assert "--width" in capsys.readouterr().err
+    assert main(argv + ["--fps", "0"]) == 2
+    assert "--fps" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

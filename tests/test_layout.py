@@ -1,0 +1,101 @@
+"""The package's layers: who may import whom (DESIGN.md's one-way rule), read from the source.
+
+infra (errors, io, cache, fields) <- model <- planning <- controllers; model <- mujoco (which
+never imports planning or controllers); studies use model, planning and mujoco; only the cli wires
+controllers in. Every import statement counts, at module level or inside a function.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+INFRA = {"errors", "io", "cache", "fields"}
+
+#: layer -> the layers it may import (besides itself and the infrastructure)
+ALLOWED = {
+    "infra": set(),
+    "model": set(),
+    "planning": {"model"},
+    "mujoco": {"model"},
+    "controllers": {"model", "planning"},
+    "studies": {"model", "planning", "mujoco"},
+    "cli": {"model", "planning", "mujoco", "studies", "controllers", "face"},
+    "face": {"model", "planning", "mujoco", "studies"},
+}
+
+
+def layer_of(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] == "controllers":
+        return "controllers"
+    if parts[0] != "butterfly_mj":
+        return None
+    if len(parts) == 1:
+        return "face"
+    return "infra" if parts[1] in INFRA else parts[1]
+
+
+def modules():
+    for package in ("butterfly_mj", "controllers"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            yield name.removesuffix(".__init__"), path
+
+
+def imports(path: Path, module: str) -> set[str]:
+    found = set()
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative import
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            for alias in node.names:  # `from pkg import module` imports the module
+                found.add(f"{base}.{alias.name}" if is_module(f"{base}.{alias.name}") else base)
+    return found
+
+
+def is_module(name: str) -> bool:
+    path = ROOT.joinpath(*name.split("."))
+    return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
+
+
+CASES = [(name, path) for name, path in modules()]
+
+
+@pytest.mark.parametrize(("module", "path"), CASES, ids=[c[0] for c in CASES])
+def test_imports_follow_the_layers(module, path):
+    own = layer_of(module)
+    assert own in ALLOWED, f"{module}: not in a known layer"
+    bad = set()
+    for target in imports(path, module):
+        other = layer_of(target)
+        if other in (None, own, "infra"):
+            continue
+        if other not in ALLOWED[own]:
+            bad.add(target)
+    assert not bad, f"{module} ({own}) imports {sorted(bad)}"
+
+
+def test_the_rule_catches_a_violation(tmp_path):
+    """The checker itself: an upward import is seen, inside a function too."""
+    bad = tmp_path / "m.py"
+    bad.write_text("def f():\n    from controllers.lqr import TransverseLQR\n")
+    found = imports(bad, "butterfly_mj.mujoco.m")
+    assert "controllers.lqr" in found and layer_of("controllers.lqr") not in ALLOWED["mujoco"]
+    assert layer_of("butterfly_mj.mujoco.episode") == "mujoco"
+    assert layer_of("butterfly_mj.io") == "infra"
+
+
+def test_no_library_module_selects_a_matplotlib_backend():
+    offenders = [
+        name
+        for name, path in modules()
+        if not name.startswith("butterfly_mj.cli") and "matplotlib.use(" in path.read_text()
+    ]
+    assert offenders == []
