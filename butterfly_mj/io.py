@@ -187,10 +187,12 @@ class Outputs:
 class Report:
     """What a study returns for a command to publish: a title, the JSON summary, figures made on
     demand (name -> function returning a matplotlib figure, so nothing is drawn unless asked) and
-    an optional log writer ``log(outputs, stem)``.
+    an optional log writer ``log(outputs, stem)``; ``exit_code`` is the command's (1: the study
+    ran and its answer is negative, e.g. no robust orbit exists).
     """
 
     title: str
     summary: dict[str, Any]
     figures: dict[str, Callable[[], Any]] = dataclasses.field(default_factory=dict)
     log: Callable[[Outputs, Path], None] | None = None
+    exit_code: int = 0

@@ -100,8 +100,9 @@ class TransverseLQR:
         table[-1] = table[0]
         self._table = CubicSpline(phi - orbit.phi0, table, bc_type="periodic")
         # Scalar fast path: the spline's piecewise-cubic coefficients on the uniform grid, so that
-        # one state costs one row lookup and Python float arithmetic (torque_from_floats).
-        self._coef = np.ascontiguousarray(np.moveaxis(self._table.c, 0, 1))  # (n, 4, fields)
+        # one state costs one row lookup (one small matrix-vector product) and Python float
+        # arithmetic (torque_from_floats).
+        self._coef = np.ascontiguousarray(np.moveaxis(self._table.c, 0, 2))  # (n, fields, 4)
         self._h = TWO_PI / n
         self._n = n
 
@@ -145,8 +146,7 @@ class TransverseLQR:
         x = (phi - self.orbit.phi0) % TWO_PI
         i = min(int(x / self._h), self._n - 1)
         t = x - i * self._h
-        c = self._coef[i]
-        return (((c[0] * t + c[1]) * t + c[2]) * t + c[3]).tolist()
+        return self._coef[i].dot((t * t * t, t * t, t, 1.0)).tolist()
 
     def _midpoint(self, theta, phi, dtheta, dphi, a_th, a_ph) -> tuple:
         """The state half a hold period ahead (second order in the hold period)."""

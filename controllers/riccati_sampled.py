@@ -126,7 +126,7 @@ def solve_sampled_riccati(
     K = np.empty((n, k))
     nxt = 0.5 * (P_terminal + P_terminal.T)
     for periods in range(1, max_periods + 1):  # noqa: B007 (reported after the loop)
-        start = nxt
+        start = nxt.copy()  # nxt is a view into P, overwritten this period
         for i in range(n - 1, -1, -1):  # a recursion: one interval at a time
             PG = nxt @ G[i]
             S = Rd[i] + G[i] @ PG

@@ -292,6 +292,14 @@ class ControlSettings:
     torque_limit: float | None = setting(
         None, "saturate the plate torque [N m]", lo=0, hi=10, open_lo=True, optional=True
     )
+    gains: str = setting(
+        "sampled",
+        "sampled: designed for the torque held over each control period (exact discretisation,"
+        " periodic discrete Riccati, the law evaluated mid-period); continuous: the continuous"
+        " LQR applied at the samples",
+        choices=GAINS,
+    )
+    control_rate: float = setting(1000.0, "controller calls per second [Hz]", lo=1, hi=10000)
 
     def __post_init__(self) -> None:
         check(self)
@@ -333,6 +341,8 @@ def synthesize(orbit: PeriodicOrbit, settings: ControlSettings | None = None) ->
             fourier=settings.fourier,
             samples=settings.samples,
             torque_limit=settings.torque_limit,
+            gains=settings.gains,
+            hold=1.0 / settings.control_rate,
         )
 
     return cache.cached("gains", inputs, compute)

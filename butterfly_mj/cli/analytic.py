@@ -17,11 +17,14 @@ from butterfly_mj.fields import add_option, add_options, from_args
 __all__ = ["register", "add_control", "synthesize_from"]
 
 
-def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1") -> None:
+def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1", rate: bool = True) -> None:
+    """The controller options; ``rate``: also --control-rate (engine commands take it with the
+    episode options)."""
     from controllers.synthesis import ControlSettings
 
     g = p.add_argument_group("controller")
-    add_options(g, ControlSettings)
+    names = ["solver", "gamma", "fourier", "samples", "torque_limit", "gains"]
+    add_options(g, ControlSettings, names + (["control_rate"] if rate else []))
     add_option(g, "--Q", q_default, "diagonal LQR state weight q1,q2,q3", kind=str)
 
 
@@ -49,11 +52,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a periodic orbit on a VHC (report ch. 3).
 
     Reduced dynamics, condition 3.7, equilibria, the periodic orbit by two methods, contact
-    forces and torque along it. Exit 2 when the VHC or the initial velocity admits no rotation
-    (the message says where and why)."""
+    forces and torque along it, and whether it is feasible. Exit 2 when the VHC or the initial
+    velocity admits no rotation, or the orbit breaks a feasibility bound (the message says where
+    and why; --allow-infeasible reports it instead)."""
+    from butterfly_mj.planning.feasibility import FeasibilityBounds
     from butterfly_mj.planning.report import plan_report
 
-    return deliver(args, plan_report(params_from(args), orbit_spec(args)))
+    bounds = from_args(FeasibilityBounds, args)
+    report = plan_report(params_from(args), orbit_spec(args), bounds,
+                         allow_infeasible=args.allow_infeasible)  # fmt: skip
+    return deliver(args, report)
 
 
 def cmd_design(args: argparse.Namespace) -> int:
@@ -61,11 +69,13 @@ def cmd_design(args: argparse.Namespace) -> int:
 
     Grid search plus Nelder-Mead over the report's family and eq. 3.10's for the lowest max phi'
     subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
-    and a speed floor (about 2 minutes)."""
-    from butterfly_mj.planning.design import DesignSettings
+    and a speed floor (about 2 minutes). --robust: the preset must meet them planned on every
+    corner of a parameter box (--box), the slowest such orbit wins."""
+    from butterfly_mj.planning.design import DesignSettings, parse_box
     from butterfly_mj.planning.report import design_report
 
-    settings = from_args(DesignSettings, args)
+    box = parse_box(args.box) if args.robust else ()
+    settings = from_args(DesignSettings, args, robust_box=box)
     report = design_report(
         params_from(args),
         settings,
@@ -105,6 +115,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.planning.design import DesignSettings
+    from butterfly_mj.planning.feasibility import FeasibilityBounds
 
     p = command(sub, "verify", cmd_verify)
     p.add_argument("scenario", choices=["fixed-ball", "fixed-plates"])
@@ -112,11 +123,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_outputs(p)
     p = command(sub, "plan", cmd_plan)
     add_vhc(p)
+    g = p.add_argument_group("feasibility (exit 2 when an orbit breaks them)")
+    add_options(g, FeasibilityBounds)
+    g.add_argument("--allow-infeasible", action="store_true", help="plan it anyway (exit 0)")
     add_outputs(p)
     p = command(sub, "design", cmd_design)
     add_options(p, DesignSettings, ["min_margin", "phidot_floor", "fn_min_over_mg", "friction_max"])
     add_option(p, "--families", "report,surov2015", "families to search", kind=str)
     add_option(p, "--top", 10, "candidates to print and save", lo=1, hi=10000, kind=int)
+    p.add_argument("--robust", action="store_true", help="feasible over the whole --box")
+    add_option(p, "--box", "m=0.1,R_b=0.1,rim_delta2=0.1", "NAME=FRACTION,... of --robust",
+               kind=str)  # fmt: skip
     p.add_argument("--no-refine", action="store_true", help="skip the Nelder-Mead refinement")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, plot=False)

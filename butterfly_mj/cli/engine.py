@@ -21,6 +21,7 @@ from butterfly_mj.io import Outputs, Report
 __all__ = ["register"]
 
 MUJOCO_Q = "1,1,10"
+MUJOCO_Q_TUPLE = (1.0, 1.0, 10.0)
 
 
 def cmd_mjcf(args: argparse.Namespace) -> int:
@@ -44,10 +45,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """Fidelity of the MuJoCo model against the analytic model.
 
     Static load, free rolling (energy, phi, slip, normal force), glued-ball pendulum period,
-    open-loop driven plates, warnings, centring and step rate."""
+    open-loop driven plates, warnings, centring and step rate; and the fast regime: the closed loop
+    on surov2015 for 60 s from the orbit and from rest, the plates driven along its theta(t),
+    locked plates from phi0 = 0.55."""
+    from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.studies.validate_mujoco import validate_report
+    from controllers.synthesis import ControlSettings, synthesize
 
-    return deliver(args, validate_report(params_from(args)))
+    params = params_from(args)
+    fast = None
+    if not args.no_fast:  # the fast regime: surov2015 under its sampled-data gains
+        orbit = OrbitSpec("surov2015").plan(params)
+        fast = (orbit, synthesize(orbit, ControlSettings(Q=MUJOCO_Q_TUPLE)).controller)
+    return deliver(args, validate_report(params, fast=fast))
 
 
 def add_episode(p: argparse.ArgumentParser, *names: str, **defaults) -> None:
@@ -80,7 +90,11 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
     Run the MuJoCo model headless under the transverse-LQR controller, acting only through the
     plate motor, from the orbit or from rest; log, summarise and optionally render an mp4. The
-    LQR weight defaults to Q = 1,1,10 here (a heavier weight on z, the orbit's energy level)."""
+    LQR weight defaults to Q = 1,1,10 here (a heavier weight on z, the orbit's energy level).
+    The transverse norm left on the orbit has two sources: the torque held over each control
+    period (order h with --gains continuous, order h^2 with sampled) and MuJoCo's
+    semi-implicit integration at its 0.25 ms step (about 0.0016 on designed, 0.005 on
+    surov2015)."""
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, episode_report
 
     sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
@@ -141,24 +155,16 @@ def cmd_roa(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     """The package's main job (what `make demo` runs).
 
-    A 20 s closed-loop episode on the designed orbit with video: renders/demo.mp4,
-    renders/demo.json and renders/demo_log.npz with its .meta.json."""
+    A 20 s closed-loop episode on the designed orbit with video: OUT/demo.mp4, OUT/demo.json
+    and OUT/demo_log.npz with its .meta.json (OUT: --out, default renders)."""
     from butterfly_mj.cli import build_parser
 
     print("demo: a 20 s closed-loop MuJoCo episode on the designed orbit with an offscreen video")
-    argv = [
-        "episode",
-        "--duration",
-        "20",
-        "--robot",
-        args.robot,
-        "--video",
-        "renders/demo.mp4",
-        "--json",
-        str(args.json or "renders/demo.json"),
-        "--log",
-        "renders/demo_log",
-    ]
+    args.out.mkdir(parents=True, exist_ok=True)
+    argv = ["episode", "--duration", "20", "--robot", args.robot,
+            "--video", str(args.out / "demo.mp4"),
+            "--json", str(args.json or args.out / "demo.json"),
+            "--log", str(args.out / "demo_log")]  # fmt: skip
     argv += ["--params", args.params] if args.params else []
     argv += [item for p in args.param for item in ("--param", p)]
     return cmd_episode(build_parser().parse_args(argv))
@@ -166,7 +172,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
     add_vhc(p)
-    add_control(p, q_default=MUJOCO_Q)
+    add_control(p, q_default=MUJOCO_Q, rate=False)
     add_episode(p, *episode, **defaults)
 
 
@@ -184,7 +190,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
     add_outputs(p, plot=False)
 
-    add_outputs(command(sub, "validate-mujoco", cmd_validate))
+    p = command(sub, "validate-mujoco", cmd_validate)
+    p.add_argument("--no-fast", action="store_true", help="skip the fast regime (surov2015)")
+    add_outputs(p)
 
     p = command(sub, "episode", cmd_episode)
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
@@ -208,4 +216,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _engine_options(p, *episode, duration=10.0)
     add_outputs(p, log="write the per-state outcome: STEM.npz")
 
-    add_outputs(command(sub, "demo", cmd_demo), plot=False)
+    p = command(sub, "demo", cmd_demo)
+    p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
+                   help="output folder, made if missing (default renders)")  # fmt: skip
+    add_outputs(p, plot=False)

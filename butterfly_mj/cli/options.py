@@ -150,7 +150,7 @@ def deliver(
     args: argparse.Namespace, report: Report, *, out: Outputs | None = None, quiet: bool = False
 ) -> int:
     """Print a study's report, stage its --json, --plot and --log outputs and publish them all
-    (in ``out`` when the caller already staged files there); the exit code (0)."""
+    (in ``out`` when the caller already staged files there); the report's exit code."""
     if not quiet:
         print(report.title)
         width = max((len(k) for k in report.summary), default=0)
@@ -167,4 +167,4 @@ def deliver(
             report.log(staged, args.log)
         for path in staged.commit():
             print(f"  wrote {path}")
-    return 0
+    return report.exit_code

@@ -26,10 +26,19 @@ from scipy.integrate import solve_ivp
 
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 
-__all__ = ["GeneralizedRun", "ExcessiveRun", "simulate_generalized", "simulate_excessive"]
+__all__ = [
+    "GeneralizedRun",
+    "ExcessiveRun",
+    "PlateMotion",
+    "simulate_generalized",
+    "simulate_excessive",
+    "simulate_prescribed",
+]
 
 Array = NDArray[np.float64]
 TorqueLaw = Callable[[float, Array], float]
+#: Prescribed plate motion: t [s] (float or array) -> (theta, theta', theta'') [rad, rad/s, rad/s^2]
+PlateMotion = Callable[[ArrayLike], tuple[Array, Array, Array]]
 
 
 @dataclasses.dataclass
@@ -73,6 +82,8 @@ class ExcessiveRun:
         Total energy [J].
     torque : ndarray, shape (n,)
         Plate torque [N m].
+    lifted_off : bool
+        The run ended where F_n crossed zero (``stop_at_lift_off``).
     """
 
     t: Array
@@ -83,6 +94,7 @@ class ExcessiveRun:
     constraint_error: Array
     energy: Array
     torque: Array
+    lifted_off: bool = False
 
 
 def _time_grid(duration: float, t_eval: ArrayLike | None, sample_rate: float) -> Array:
@@ -162,6 +174,7 @@ def simulate_excessive(
     atol: float = 1e-12,
     t_eval: ArrayLike | None = None,
     sample_rate: float = 1000.0,
+    stop_at_lift_off: bool = False,
 ) -> ExcessiveRun:
     """Integrate the constrained excessive model from generalized state ``x0``.
 
@@ -178,6 +191,9 @@ def simulate_excessive(
         Extra constraint: hold the plates, or glue the ball to them.
     baumgarte : (zeta, omega)
         Constraint stabilisation: damping ratio [-] and frequency [rad/s].
+    stop_at_lift_off : bool
+        End the run where the normal-force multiplier F_n crosses zero: the model is bilateral,
+        the real ball leaves the rim there (``ExcessiveRun.lifted_off`` tells).
     """
     q0, dq0 = model.from_generalized(np.asarray(x0, dtype=float))
     t_eval = _time_grid(duration, t_eval, sample_rate)
@@ -202,6 +218,13 @@ def simulate_excessive(
         )
         return np.concatenate([dq, ddq])
 
+    def normal_force(t: float, y: Array) -> float:
+        q, dq = y[:4], y[4:]
+        _, lam = model.solve(q, dq, torque_at(t, q, dq), lock=lock,
+                             constraint_error=W @ q - reference, baumgarte=baumgarte)  # fmt: skip
+        return float(lam[0])
+
+    normal_force.terminal, normal_force.direction = True, -1  # type: ignore[attr-defined]
     sol = solve_ivp(
         rhs,
         (0.0, float(t_eval[-1])),
@@ -210,6 +233,7 @@ def simulate_excessive(
         rtol=rtol,
         atol=atol,
         t_eval=t_eval,
+        events=normal_force if stop_at_lift_off else None,
     )
     if not sol.success:
         raise RuntimeError(f"simulate_excessive: integration failed: {sol.message}")
@@ -226,4 +250,51 @@ def simulate_excessive(
         constraint_error=error,
         energy=model.energy(q, dq),
         torque=u,
+        lifted_off=bool(stop_at_lift_off and sol.status == 1),
     )
+
+
+def simulate_prescribed(
+    model: GeneralizedModel,
+    motion: PlateMotion,
+    phi0: float,
+    phidot0: float,
+    t_eval: ArrayLike,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> Array:
+    """The ball under prescribed plate motion: integrate (phi, phi') with theta(t) given.
+
+    Parameters
+    ----------
+    motion : callable
+        ``motion(t) -> (theta, theta', theta'')``.
+    phi0, phidot0 : float
+        The ball's state at ``t_eval[0]`` [rad, rad/s].
+    t_eval : array_like, shape (n,)
+        Increasing sample times [s].
+
+    Returns
+    -------
+    ndarray, shape (n, 4)
+        Generalized states (theta, phi, theta', phi') at ``t_eval``.
+    """
+    t_eval = np.asarray(t_eval, dtype=float)
+
+    def state(t: float, y: Array) -> Array:
+        th, dth, _ = (float(np.asarray(v)) for v in motion(t))
+        return np.array([th, y[0], dth, y[1]])
+
+    def rhs(t: float, y: Array) -> Array:
+        ddth = float(np.asarray(motion(t)[2]))
+        return np.array([y[1], float(model.ball_acceleration(state(t, y), ddth))])
+
+    sol = solve_ivp(
+        rhs, (t_eval[0], t_eval[-1]), [phi0, phidot0], method="DOP853", rtol=rtol, atol=atol,
+        t_eval=t_eval,
+    )  # fmt: skip
+    if not sol.success:
+        raise RuntimeError(f"simulate_prescribed: integration failed: {sol.message}")
+    th, dth, _ = motion(sol.t)
+    return np.column_stack([th, sol.y[0], dth, sol.y[1]])

@@ -190,6 +190,27 @@ class GeneralizedModel:
         return kinetic + self.potential_energy(x[..., 0], x[..., 1], geo)
 
     # ------------------------------------------------------------------ dynamics
+    def ball_acceleration(self, state: ArrayLike, ddtheta: ArrayLike) -> Array:
+        """phi'' when the plates' motion is prescribed (theta'' given): the ball's equation, the
+        input-free second row M21 theta'' + M22 phi'' + h2 + G2 = 0, shape ``(...)``."""
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        geo = self.geometry.evaluate(phi)
+        M = self.mass_matrix(phi, geo)
+        rhs = self.coriolis(phi, dtheta, dphi, geo)[..., 1] + self.gravity(theta, phi, geo)[..., 1]
+        return -(M[..., 1, 0] * np.asarray(ddtheta, float) + rhs) / M[..., 1, 1]
+
+    def inverse_torque(self, state: ArrayLike, ddtheta: ArrayLike) -> Array:
+        """The plate torque that gives the plates the acceleration ``ddtheta`` [N m] (first row,
+        with the ball's phi'' of :meth:`ball_acceleration`)."""
+        x = np.asarray(state, dtype=float)
+        theta, phi, dtheta, dphi = np.moveaxis(x, -1, 0)
+        geo = self.geometry.evaluate(phi)
+        M = self.mass_matrix(phi, geo)
+        ddphi = self.ball_acceleration(x, ddtheta)
+        bias = self.coriolis(phi, dtheta, dphi, geo)[..., 0] + self.gravity(theta, phi, geo)[..., 0]
+        return M[..., 0, 0] * np.asarray(ddtheta, float) + M[..., 0, 1] * ddphi + bias
+
     def split_dynamics(self, state: ArrayLike) -> tuple[Array, Array]:
         """Drift and input parts of the accelerations: q'' = a0 + b u.
 

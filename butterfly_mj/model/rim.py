@@ -159,6 +159,25 @@ class RimSeries:
         return {"c0": self.c0, "cos": list(self.cos), "sin": list(self.sin)}
 
     # ------------------------------------------------------------------ evaluation
+    def _sums(self, v: Any, order: int, xp: SimpleNamespace) -> tuple:
+        """(sin v, cos v, delta and its first three derivatives) at v. cos kv and sin kv come
+        from the angle-addition recurrence on (cos v, sin v), so the rim costs two trigonometric
+        calls whatever its number of terms (this runs for every physics step)."""
+        s1, c1 = xp.sin(v), xp.cos(v)
+        d0 = self.c0 + 0.0 * v
+        d1 = d2 = d3 = 0.0 * v
+        ck, sk, k = c1, s1, 1
+        for kk, a, b in self._terms:
+            while k < kk:
+                ck, sk, k = ck * c1 - sk * s1, sk * c1 + ck * s1, k + 1
+            even, odd = a * ck + b * sk, b * ck - a * sk  # the term and its quarter-turn
+            d0 = d0 + even
+            if order:
+                d1 = d1 + kk * odd
+                d2 = d2 - kk * kk * even
+                d3 = d3 - kk * kk * kk * odd
+        return s1, c1, d0, d1, d2, d3
+
     def delta(self, v: Any, order: int = 0, *, xp: SimpleNamespace = VECTOR) -> list[Any]:
         """delta and its derivatives up to ``order`` (at most 3) with respect to v.
 
@@ -166,33 +185,31 @@ class RimSeries:
         """
         if xp is VECTOR:
             v = np.asarray(v, dtype=float)
-        out = [self.c0 + 0.0 * v] + [0.0 * v] * order
-        for k, a, b in self._terms:
-            c, s = xp.cos(k * v), xp.sin(k * v)
-            out[0] = out[0] + (a * c + b * s)
-            if order >= 1:
-                out[1] = out[1] + k * (b * c - a * s)
-            if order >= 2:
-                out[2] = out[2] - k * k * (a * c + b * s)
-            if order >= 3:
-                out[3] = out[3] + k**3 * (a * s - b * c)
-        return out
+        return list(self._sums(v, order, xp)[2 : 3 + order])
+
+    def frame(self, v: Any, *, xp: SimpleNamespace = VECTOR) -> tuple:
+        """(rx, ry, r'x, r'y, r''x, r''y) at v, flat: the hot path's form of
+        :meth:`components` with order 2."""
+        s, c, d0, d1, d2, _ = self._sums(v, 1, xp)
+        # e = [sin v, cos v], e' = [cos v, -sin v], e'' = -e: Leibniz rule on r = delta e.
+        f, g = d2 - d0, 2 * d1
+        return d0 * s, d0 * c, d1 * s + d0 * c, d1 * c - d0 * s, f * s + g * c, f * c - g * s
 
     def components(
         self, v: Any, order: int = 2, *, xp: SimpleNamespace = VECTOR
     ) -> list[tuple[Any, Any]]:
         """(x, y) of r, r', ..., r^(order) at v (order at most 3), as pairs of floats or arrays."""
-        d = self.delta(v, order, xp=xp)
-        s, c = xp.sin(v), xp.cos(v)
-        # e = [sin v, cos v], e' = [cos v, -sin v], e'' = -e: Leibniz rule on r = delta e.
-        out = [(d[0] * s, d[0] * c)]
+        if xp is VECTOR:
+            v = np.asarray(v, dtype=float)
+        s, c, d0, d1, d2, d3 = self._sums(v, order, xp)
+        out = [(d0 * s, d0 * c)]
         if order >= 1:
-            out.append((d[1] * s + d[0] * c, d[1] * c - d[0] * s))
+            out.append((d1 * s + d0 * c, d1 * c - d0 * s))
         if order >= 2:
-            f, g = d[2] - d[0], 2 * d[1]
+            f, g = d2 - d0, 2 * d1
             out.append((f * s + g * c, f * c - g * s))
         if order >= 3:
-            f, g = d[3] - 3 * d[1], 3 * d[2] - d[0]
+            f, g = d3 - 3 * d1, 3 * d2 - d0
             out.append((f * s + g * c, f * c - g * s))
         return out
 

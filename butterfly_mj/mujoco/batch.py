@@ -32,6 +32,7 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 __all__ = ["BatchRunner"]
 
@@ -81,6 +82,7 @@ class BatchRunner:
         self._tangent = (np.ones(nsim), np.zeros(nsim))
         self._posed_theta = np.zeros(nsim)
         self._impedance_rule = contact.impedance_rule(model, params.g)
+        self._penetration = ButterflyMujoco(params, model).static_penetration
         if self._impedance_rule is not None:
             self.pair_solimp = self.batch.expand("pair_solimp")
 
@@ -93,7 +95,7 @@ class BatchRunner:
         x = np.asarray(states, dtype=float).reshape(self.nsim, 4)
         if not np.all(np.isfinite(x)):
             raise UserInputError("states: must be finite")
-        pose = contact.ball_pose_from_state(self.geometry, self.radius, x)
+        pose = contact.ball_pose_from_state(self.geometry, self.radius, x, self._penetration)
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         q, v = self.qpos, self.qvel
         q[:, self._hq] = x[:, 0]
@@ -150,12 +152,14 @@ class BatchRunner:
         return self.batch.warning[self._ids(ids), :, 1].sum(axis=1)
 
     # ------------------------------------------------------------------ stepping
-    def update_contact_geometry(self, ids: ArrayLike | None = None) -> None:
-        """Pose the tangent boxes of the simulations ``ids`` for their current state."""
+    def update_contact_geometry(self, ids: ArrayLike | None = None, impedance: bool = True) -> None:
+        """Pose the tangent boxes of the simulations ``ids`` for their current state and, with
+        ``impedance``, set their contact impedance (:func:`contact.impedance`)."""
         sel = self._ids(ids)
         th, dth, cx, cy, vx, vy = self._plate_frame(sel)
-        v = contact.closest_rim_angle(self.rim, cx, cy, self._vartheta[sel], VECTOR)
-        x, y, qw, qz, tx, ty, kappa = contact.box_pose(self.rim, v, self._depth, VECTOR)
+        v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(
+            self.rim, cx, cy, self._vartheta[sel], self._depth, VECTOR
+        )
         self._vartheta[sel] = v
         self._tangent[0][sel], self._tangent[1][sel] = tx, ty
         self._posed_theta[sel] = th
@@ -164,7 +168,7 @@ class BatchRunner:
             self.body_pos[sel, body, 1] = y
             self.body_quat[sel, body, 0] = qw
             self.body_quat[sel, body, 3] = qz
-        if self._impedance_rule is not None:
+        if impedance and self._impedance_rule is not None:
             d = contact.impedance(
                 th, dth, cx, cy, vx, vy, tx, ty, kappa, self.radius, self._impedance_rule, VECTOR
             )

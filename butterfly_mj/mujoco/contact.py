@@ -10,8 +10,8 @@ single simulation calls it with Python floats and ``SCALAR`` (its per-step hot p
 with arrays of shape (n,) and ``VECTOR``. The functions are:
 
 * :func:`plate_frame` - ball centre and its velocity relative to the plates, in the plate frame;
-* :func:`closest_rim_angle` - Newton's method on (r(v) - c) . r'(v) = 0, warm-started;
-* :func:`box_pose` - the box body's position and orientation for a rim angle;
+* :func:`tangent_pose` - the rim point closest to the ball (Newton, warm-started) and the box
+  body's position and orientation there;
 * :func:`impedance` - the contact's impedance for the step (why: its docstring);
 * :func:`ball_angle` - phi and phi' from the plate-frame state, unwrapped across laps;
 * :func:`ball_spin` and :func:`slip_speed` - the rolling check;
@@ -22,7 +22,7 @@ Example
 >>> from butterfly_mj.model.params import RobotParams
 >>> from butterfly_mj.model.xp import SCALAR
 >>> rim = RobotParams().rim
->>> v = closest_rim_angle(rim, 0.0, 0.2, 0.01, SCALAR)   # a point above the top waist
+>>> v = tangent_pose(rim, 0.0, 0.2, 0.01, 0.01, SCALAR, iterations=4)[0]  # above the top waist
 >>> abs(v) < 1e-12
 True
 """
@@ -40,10 +40,8 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.rim import RimSeries
 
 __all__ = [
-    "NEWTON_STEPS",
     "plate_frame",
-    "closest_rim_angle",
-    "box_pose",
+    "tangent_pose",
     "impedance",
     "impedance_rule",
     "ball_angle",
@@ -54,10 +52,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
-
-#: Newton steps per update. Warm-started from the last step's angle, which the ball moves by at
-#: most ~0.01 rad in 1 ms, the quadratic convergence reaches rounding in two or three steps.
-NEWTON_STEPS = 3
 
 
 def plate_frame(
@@ -73,33 +67,46 @@ def plate_frame(
     return c * px + s * py, -s * px + c * py, c * rvx + s * rvy, -s * rvx + c * rvy
 
 
-def closest_rim_angle(
-    rim: RimSeries, cx: Any, cy: Any, v: Any, xp: SimpleNamespace, steps: int = NEWTON_STEPS
-) -> Any:
-    """Rim angle of the rim point closest to (cx, cy) [rad], by Newton from the guess ``v``."""
-    for _ in range(steps):
-        (rx, ry), (r1x, r1y), (r2x, r2y) = rim.components(v, 2, xp=xp)
-        ex, ey = rx - cx, ry - cy
-        v = v - (ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y)
-    return v
+def tangent_pose(
+    rim: RimSeries,
+    cx: Any,
+    cy: Any,
+    guess: Any,
+    depth: float,
+    xp: SimpleNamespace,
+    iterations: int = 1,
+) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any]:
+    """The box pose tangent to the rim at the point closest to the ball centre (cx, cy).
 
+    Newton's method on (r(v) - c) . r'(v) = 0 from ``guess`` (the last step's angle), then the
+    box body: its centre ``depth`` (its half-depth) inside the rim along -n_out = (ty, -tx), its
+    orientation the rotation about z by the tangent's angle (quaternion qw + qz k).
 
-def box_pose(
-    rim: RimSeries, v: Any, depth: float, xp: SimpleNamespace
-) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
-    """(x, y, qw, qz, tx, ty, kappa) of a box body whose face is tangent to the rim at ``v``.
+    Per physics step one iteration suffices: the ball moves the closest point by about 1e-3 rad a
+    millisecond, the iteration converges quadratically, and a tangent plane put a distance dv off
+    the closest point is off the rim near the ball by only kappa (|r'| dv)^2 / 2. The last
+    iteration's step dv is applied to the rim point and tangent by Taylor's rule from the same
+    rim evaluation (error O(dv^3), below 1e-10 m), so a step costs one rim evaluation.
 
-    The box centre lies ``depth`` (its half-depth) inside the rim along -n_out = (ty, -tx); its
-    orientation is the rotation about z by the tangent's angle (quaternion qw + qz k). The unit
-    tangent (tx, ty), plate frame, is returned for the force and slip projections, and the rim's
-    signed curvature there [1/m] for :func:`impedance`.
+    Returns
+    -------
+    (v, x, y, qw, qz, tx, ty, kappa)
+        The rim angle, the box pose, the unit tangent (plate frame, for the force and slip
+        projections) and the rim's signed curvature [1/m] (for :func:`impedance`).
     """
-    (rx, ry), (r1x, r1y), (r2x, r2y) = rim.components(v, 2, xp=xp)
-    norm = xp.hypot(r1x, r1y)
+    v = guess
+    for _ in range(iterations):
+        rx, ry, r1x, r1y, r2x, r2y = rim.frame(v, xp=xp)
+        ex, ey = rx - cx, ry - cy
+        dv = -(ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y)
+        v = v + dv
+    rx, ry = rx + dv * (r1x + 0.5 * dv * r2x), ry + dv * (r1y + 0.5 * dv * r2y)
+    r1x, r1y = r1x + dv * r2x, r1y + dv * r2y
+    norm = xp.sqrt(r1x * r1x + r1y * r1y)
     tx, ty = r1x / norm, r1y / norm
     kappa = (r1y * r2x - r1x * r2y) / (norm * norm * norm)  # clockwise: convex arcs turn right
     half = 0.5 * xp.atan2(ty, tx)
-    return rx + depth * ty, ry - depth * tx, xp.cos(half), xp.sin(half), tx, ty, kappa
+    return v, rx + depth * ty, ry - depth * tx, xp.cos(half), xp.sin(half), tx, ty, kappa
 
 
 def impedance_rule(model: Any, g: float) -> tuple[float, float, float, float] | None:
@@ -140,7 +147,7 @@ def impedance(
     slow plates keep their rolling fidelity), as soft as the kinematics demand at speed.
 
     ``rule`` is (g [m/s^2], d_high, d_low, safety); the ball state is plate-frame (see
-    :func:`plate_frame`), the tangent and curvature those of :func:`box_pose`.
+    :func:`plate_frame`), the tangent and curvature those of :func:`tangent_pose`.
     """
     g, d_high, d_low, safety = rule
     nx, ny = -ty, tx
@@ -183,9 +190,18 @@ def slip_speed(vx: Any, vy: Any, tx: Any, ty: Any, spin: Any, dtheta: Any, radiu
     return abs(vx * tx + vy * ty + radius * (spin - dtheta))
 
 
-def ball_pose_from_state(geometry: RimGeometry, radius: float, states: ArrayLike) -> dict:
+def ball_pose_from_state(
+    geometry: RimGeometry, radius: float, states: ArrayLike, penetration: float = 0.0
+) -> dict:
     """Ball position, velocity and spin in the world for generalized states (n, 4), in contact
     and rolling without slip; also the rim angle and the branch of phi (for unwrapping).
+
+    ``penetration`` (``ButterflyMujoco.static_penetration``, measured on the model) sets the
+    ball that much into the plates
+    times the share of gravity pressing it on them, where the soft contact holds it at rest: it
+    then starts in contact (exactly touching, MuJoCo excludes the contact from its first step,
+    and the ball falls for a step and lands with a double force). The depth (about 0.2 um) is
+    taken toward the hinge, so that phi and phi' read back exactly.
 
     Returns arrays of shape (n,): ``x, y, vx, vy, spin, vartheta, turns``.
     """
@@ -194,15 +210,23 @@ def ball_pose_from_state(geometry: RimGeometry, radius: float, states: ArrayLike
     geo = geometry.evaluate(phi)
     c, s = np.cos(theta), np.sin(theta)
     rho, tau = geo.rho, geo.tau
+    into = np.clip(s * geo.n[:, 0] + c * geo.n[:, 1], 0.0, None)  # gravity's share on the plate
+    # The depth is taken along rho (toward the hinge), which keeps phi; the speed along the rim
+    # shrinks with the radius so that phi' is kept too.
+    length = np.hypot(rho[:, 0], rho[:, 1])
+    depth = penetration * into * length / np.sum(rho * geo.n, axis=-1)
+    scale = 1.0 - depth / length
+    rho = scale[:, None] * rho
+    speed = scale * geo.ds * dphi
     # Plate-frame velocity of the ball centre: theta' k x rho + s' phi' tau.
-    vpx = -dtheta * rho[:, 1] + geo.ds * dphi * tau[:, 0]
-    vpy = dtheta * rho[:, 0] + geo.ds * dphi * tau[:, 1]
+    vpx = -dtheta * rho[:, 1] + speed * tau[:, 0]
+    vpy = dtheta * rho[:, 0] + speed * tau[:, 1]
     return {
         "x": c * rho[:, 0] - s * rho[:, 1],
         "y": s * rho[:, 0] + c * rho[:, 1],
         "vx": c * vpx - s * vpy,
         "vy": s * vpx + c * vpy,
-        "spin": dtheta - geo.ds * dphi / radius,
+        "spin": dtheta - speed / radius,
         "vartheta": geo.vartheta,
         "turns": phi - np.arctan2(rho[:, 0], rho[:, 1]),
     }

@@ -40,6 +40,7 @@ from butterfly_mj.model.dynamics import ExcessiveModel, contact_forces
 from butterfly_mj.model.xp import SCALAR
 from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.log import EpisodeLog
+from butterfly_mj.mujoco.native import period_steps
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.termination import REASONS, Termination
 
@@ -122,6 +123,7 @@ def run_episode(
     progress: Callable[[int], None] | None = None,
     metadata: dict[str, Any] | None = None,
     period_s: float | None = None,
+    native: bool = True,
 ) -> EpisodeLog:
     """Run one closed-loop episode from the generalized state ``x0``.
 
@@ -141,14 +143,17 @@ def run_episode(
         Extra metadata for the log (orbit, gains' source, ...).
     period_s : float, optional
         Orbit period, for the last-period transverse norm.
+    native : bool
+        Run the physics steps in C when the extension is built (bit-identical; see
+        :mod:`butterfly_mj.mujoco.native`).
     """
     config = config or EpisodeConfig()
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)
     rule = termination_for(sim.params, dt, config)
     per_control = control_substeps(dt, config.control_rate)
-    n_steps = int(round(config.duration / dt))
-    n_rows = -(-n_steps // (per_control * config.log_every))
+    n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
+    n_rows = -(-n_ctrl // config.log_every)
     if n_rows * LOG_ROW_BYTES > LOG_MEMORY_LIMIT:
         raise UserInputError(
             f"duration: the log of {config.duration:g} s would need"
@@ -157,82 +162,72 @@ def run_episode(
         )
     frame_interval = (frame_interval_s or 1 / 30) if frame_callback is not None else None
     sim.set_state(x0)
+    physics = period_steps(sim, native=native)
+    physics.load()
     fast = getattr(controller, "torque_from_floats", None)
-    limit = config.torque_limit
-    radius = sim.radius
+    limit, log_every = config.torque_limit, config.log_every
     rows: list[tuple] = []
     forces: list[tuple] = []
-    reason = 0
-    without = drops = 0
-    u = 0.0
-    x = tuple(float(v) for v in x0)
-    slip = 0.0
+    reason = done = k = drops = 0
     next_frame = 0.0
-    done = 0
-    step = 0
-    warn = sim._warnings
-    ctrl, act = sim._ctrl, sim.actuator
-    ball_y = sim.ball_qpos + 1
-    qpos = sim._qpos
-    floats, pose, spin_of = sim._floats, sim._pose_boxes, sim.ball_spin
-    plate_frame, ball_angle, slip_of = contact.plate_frame, contact.ball_angle, contact.slip_speed
-    mj_step, mj_kinematics = mujoco.mj_step, mujoco.mj_kinematics
+    warn, ctrl, act = sim._warnings, sim._ctrl, sim.actuator
+    qpos, iq = sim._qpos, sim.ball_qpos
+    floats, begin, run_steps = sim._floats, physics.begin, physics.steps
+    plate_frame, ball_angle = contact.plate_frame, contact.ball_angle
+    mj_kinematics = mujoco.mj_kinematics
     isfinite = math.isfinite
-    log_period = per_control * config.log_every
     start, cpu0 = time.perf_counter(), time.process_time()
-    for step in range(n_steps):
+    # One control period: read the state, compute the torque, pose the boxes (and the contact
+    # impedance), log; then the period's physics steps with the torque held, the boxes re-posed
+    # before each (``physics``: Python or native). The end rule is judged once per period.
+    for k in range(n_ctrl):
+        step = k * per_control
         th, dth, px, py, vx, vy = floats()
         cx, cy, rvx, rvy = plate_frame(th, dth, px, py, vx, vy, SCALAR)
-        control = step % per_control == 0
-        if control:
-            phi, dphi, sim._turns = ball_angle(cx, cy, rvx, rvy, sim._turns, sim._last_phi, SCALAR)
-            sim._last_phi = phi
-            x = (th, phi, dth, dphi)
-            if not (isfinite(th) and isfinite(phi) and isfinite(dth) and isfinite(dphi)):
-                reason = 1  # diverged
-                break
-            u = float(fast(*x) if fast is not None else controller(np.array(x)))
-            if limit is not None:
-                u = min(max(u, -limit), limit)
-        pose(th, dth, cx, cy, rvx, rvy)
-        if control:
-            tx, ty = sim._tangent
-            slip = slip_of(rvx, rvy, tx, ty, spin_of(), dth, radius)
-        logged = step % log_period == 0
+        phi, dphi, sim._turns = ball_angle(cx, cy, rvx, rvy, sim._turns, sim._last_phi, SCALAR)
+        sim._last_phi = phi
+        x = (th, phi, dth, dphi)
+        if not (isfinite(th) and isfinite(phi) and isfinite(dth) and isfinite(dphi)):
+            reason = 1  # diverged
+            break
+        u = float(fast(*x) if fast is not None else controller(np.array(x)))
+        if limit is not None:
+            u = min(max(u, -limit), limit)
+        slip = begin()
+        logged = k % log_every == 0
         if logged:
-            rows.append((step * dt, *x, u, slip, float(qpos[ball_y + 1])))
+            rows.append((step * dt, *x, u, slip, float(qpos[iq + 2])))
         if frame_interval is not None and step * dt >= next_frame - 1e-9:
+            physics.store()
             mj_kinematics(m, d)  # draw the state the controller just read, not the last step's
             frame_callback(sim, step * dt, np.array(x))
             next_frame += frame_interval
         if act >= 0:
             ctrl[act] = u
-        mj_step(m, d)
+        longest, drops = run_steps(per_control, step, rule, logged)
         if logged:
-            forces.append(sim.contact_forces_per_plate())
-        ncon = d.ncon
-        without = rule.count_without_contact(without, ncon, step, SCALAR)
-        drops += without > 0
+            forces.append(physics.force)
         reason = rule.reason_code(
             step=step,
             finite=True,
             warned=any(warn.tolist()),
-            slip=slip if control else 0.0,
-            without=without,
-            ball_y=qpos[ball_y],
+            slip=slip,
+            without=longest,
+            ball_y=qpos[iq + 1],
             xp=SCALAR,
         )
-        if progress is not None and control:
+        if progress is not None:
             done += 1
             if done == 1000:
                 progress(done)
                 done = 0
         if reason:
             break
+    physics.store()
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
     if progress is not None and done:
         progress(done)
-    physics_steps = step + 1 if n_steps else 0
+    physics_steps = (k + (reason != 1)) * per_control
     return _make_log(
         sim,
         controller,

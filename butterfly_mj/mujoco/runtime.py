@@ -54,6 +54,8 @@ class ButterflyMujoco:
     """
 
     def __init__(self, params: RobotParams, model: mujoco.MjModel) -> None:
+        """Bind ``params`` and a compiled ``model`` of them; measures the ball's static
+        contact depth once (400 steps, a few milliseconds) and leaves the data reset."""
         self.params = params
         self.model = model
         self.data = mujoco.MjData(model)
@@ -90,6 +92,7 @@ class ButterflyMujoco:
         # The step's contact impedance (the model's butterfly_impedance numeric; see
         # contact.impedance): solimp dmin of each ball-box pair, rewritten every step.
         self._impedance_rule = contact.impedance_rule(m, params.g)
+        self._penetration = 0.0
         self._solimp = [m.pair_solimp[i] for i in range(m.npair)]
         # Live views of the state: read as floats once per step.
         self._qpos, self._qvel = d.qpos, d.qvel
@@ -102,6 +105,36 @@ class ButterflyMujoco:
         self._last_phi = 0.0
         self._tangent = (1.0, 0.0)  # unit rim tangent at the posed contact, plate frame
         self._posed_theta = 0.0  # plate angle of the state the boxes were posed for
+        self._penetration = self._settled_penetration()
+        mujoco.mj_resetData(m, d)
+
+    @property
+    def static_penetration(self) -> float:
+        """The ball's static contact depth per unit of the normal gravity share [m]
+        (measured once, see :meth:`_settled_penetration`)."""
+        return self._penetration
+
+    def _settled_penetration(self) -> float:
+        """The in-plane depth [m] per unit of the normal gravity share at which this model's
+        soft contact holds the ball at rest (see :func:`contact.ball_pose_from_state`).
+
+        Measured, not computed from solref/solimp: set exactly touching at the top waist
+        (phi = 0, gravity along the normal), the ball settles for 400 steps (hundreds of contact
+        time constants); the depth is how far it sank. MuJoCo's steady state couples the two
+        faces and their friction rows through the constraint's diagonal approximation, and
+        the single-contact closed form r = (1 - d) a0 / (k d^2) is 30 % off.
+        Zero for a model without contact pairs."""
+        if not self.model.npair:
+            return 0.0
+        self.set_state([0.0, 0.0, 0.0, 0.0])
+        cx, cy = self._plate_frame()[2:4]
+        for _ in range(400):
+            self.step(0.0)
+        sx, sy = self._plate_frame()[2:4]
+        depth = math.hypot(cx, cy) - math.hypot(sx, sy)
+        geo = self.geometry.evaluate(np.array([0.0]))
+        rho, n = geo.rho[0], geo.n[0]
+        return float(depth * np.dot(rho, n) / (n[1] * np.hypot(*rho)))
 
     @classmethod
     def from_params(cls, params: RobotParams, **variant) -> ButterflyMujoco:
@@ -126,20 +159,28 @@ class ButterflyMujoco:
         return th, dth, *contact.plate_frame(th, dth, px, py, vx, vy, SCALAR)
 
     # ------------------------------------------------------------------ contact geometry
-    def update_contact_geometry(self) -> None:
-        """Move both tangent boxes to the rim point closest to the ball (plate frame) and set
-        the step's contact impedance."""
-        self._pose_boxes(*self._plate_frame())
+    def update_contact_geometry(self, impedance: bool = True) -> None:
+        """Move both tangent boxes to the rim point closest to the ball (plate frame) and, with
+        ``impedance``, set the contact impedance for the state (:func:`contact.impedance`; an
+        episode sets it once per control period)."""
+        self._pose_boxes(*self._plate_frame(), impedance)
 
     def _pose_boxes(
-        self, theta: float, dtheta: float, cx: float, cy: float, vx: float, vy: float
+        self,
+        theta: float,
+        dtheta: float,
+        cx: float,
+        cy: float,
+        vx: float,
+        vy: float,
+        impedance: bool = True,
     ) -> None:
         """Pose the boxes for the plate-frame ball state (see :func:`contact.plate_frame`) at
         plate angle ``theta``; the tangent and angle are kept for projecting the forces MuJoCo
         solves at this state."""
-        rim = self.rim
-        v = contact.closest_rim_angle(rim, cx, cy, self._vartheta, SCALAR)
-        x, y, qw, qz, tx, ty, kappa = contact.box_pose(rim, v, self.box_depth, SCALAR)
+        v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(
+            self.rim, cx, cy, self._vartheta, self.box_depth, SCALAR
+        )
         self._vartheta = v
         self._tangent = (tx, ty)
         self._posed_theta = theta
@@ -148,7 +189,7 @@ class ButterflyMujoco:
             pos[1] = y
             quat[0] = qw
             quat[3] = qz
-        if self._impedance_rule is not None:
+        if impedance and self._impedance_rule is not None:
             d = contact.impedance(
                 theta, dtheta, cx, cy, vx, vy, tx, ty, kappa, self.radius,
                 self._impedance_rule, SCALAR,
@@ -208,7 +249,9 @@ class ButterflyMujoco:
         theta, phi, dtheta, _ = x.tolist()
         pose = {
             k: float(v[0])
-            for k, v in contact.ball_pose_from_state(self.geometry, self.radius, x[None]).items()
+            for k, v in contact.ball_pose_from_state(
+                self.geometry, self.radius, x[None], self._penetration
+            ).items()
         }
         d = self.data
         mujoco.mj_resetData(self.model, d)
@@ -245,7 +288,7 @@ class ButterflyMujoco:
         if n == 0:
             return 0.0, 0.0, 0.0, 0.0, 0
         con = d.contact
-        efc = d.efc_force
+        efc = d.efc_force.tolist()
         th = self._posed_theta
         c, s = math.cos(th), math.sin(th)
         tx, ty = self._tangent
@@ -253,12 +296,9 @@ class ButterflyMujoco:
         fn = [0.0, 0.0]
         fs = [0.0, 0.0]
         count = 0
-        ball = self.ball_geom
+        ball, front = self.ball_geom, self._geom_front
         for (g1, g2), adr, fr in zip(
-            con.geom[:n].tolist(),
-            con.efc_address[:n].tolist(),
-            con.frame[:n].tolist(),
-            strict=True,
+            con.geom.tolist(), con.efc_address.tolist(), con.frame.tolist(), strict=True
         ):
             if g1 == ball:
                 other, sign = g2, -1.0
@@ -269,11 +309,11 @@ class ButterflyMujoco:
             count += 1
             if adr < 0:
                 continue
-            f0, f1, f2 = efc[adr], efc[adr + 1], efc[adr + 2]
+            f0, f1, f2 = efc[adr : adr + 3]
             # world force = frame^T f (rows of frame: normal, t1, t2); in-plane part only
             fx = sign * (fr[0] * f0 + fr[3] * f1 + fr[6] * f2)
             fy = sign * (fr[1] * f0 + fr[4] * f1 + fr[7] * f2)
-            side = 0 if self._geom_front[other] else 1
+            side = 0 if front[other] else 1
             fs[side] += fx * wtx + fy * wty
             fn[side] += -fx * wty + fy * wtx  # n_out = k x tau
         return fn[0], fn[1], fs[0], fs[1], count
@@ -287,8 +327,7 @@ class ButterflyMujoco:
         """Tangential speed of the ball's contact point relative to the plates [m/s], along the
         rim tangent at the point closest to the ball now."""
         _, dth, cx, cy, vx, vy = self._plate_frame()
-        v = contact.closest_rim_angle(self.rim, cx, cy, self._vartheta, SCALAR)
-        tx, ty = contact.box_pose(self.rim, v, 0.0, SCALAR)[4:6]
+        tx, ty = contact.tangent_pose(self.rim, cx, cy, self._vartheta, 0.0, SCALAR, 3)[5:7]
         return contact.slip_speed(vx, vy, tx, ty, self.ball_spin(), dth, self.radius)
 
     def energy(self) -> float:

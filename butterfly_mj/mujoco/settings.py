@@ -37,9 +37,9 @@ class ContactSettings:
         The factor on the away-acceleration ratio, and the lowest impedance used.
     """
 
-    timestep: float = 0.001
+    timestep: float = 0.00025
     integrator: str = "implicitfast"
-    solref: tuple[float, float] = (0.002, 1.0)
+    solref: tuple[float, float] = (0.0005, 1.0)
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     friction: float = 1.0
     adaptive: bool = True

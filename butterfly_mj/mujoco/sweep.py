@@ -114,79 +114,78 @@ def _run_chunk(params, model, controller, states, config, nthread, progress):
     dt = float(model.opt.timestep)
     rule = termination_for(params, dt, config)
     per_control = control_substeps(dt, config.control_rate)
-    n_steps = int(round(config.duration / dt))
-    judge_from = n_steps - int(round(rule.judge_window_s / dt))
-    settle = rule.settle_steps
+    n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
+    judge_from = config.duration - rule.judge_window_s - 1e-9
     qacc = runner.batch.bind("qacc")
     bv = runner._bv
     mass, gravity_y = params.m, -params.g
     reason = np.zeros(n, dtype=int)
-    end = np.full(n, n_steps)
+    end = np.full(n, n_ctrl * per_control)
     without = np.zeros(n, dtype=int)
     worst = np.zeros(n)
     last_bad = np.zeros(n)
     fn_min = np.full(n, np.inf)
     slip_max = np.zeros(n)
     torque_peak = np.zeros(n)
-    torque = np.zeros(n)
-    slip = np.zeros(n)
     alive = np.arange(n)
     limit = config.torque_limit
     steps_done = 0
-    for step in range(n_steps):
+    # The structure of run_episode: per control period, read, control, pose (with the
+    # impedance), then the period's physics steps; the end rule once per period.
+    for k in range(n_ctrl):
+        step = k * per_control
+        x = runner.get_states(alive)
+        finite = np.all(np.isfinite(x), axis=1)
+        if not finite.all():
+            reason[alive[~finite]] = 1
+            end[alive[~finite]] = step
+            alive, x = alive[finite], x[finite]
         if not alive.size:
             break
-        control = step % per_control == 0
-        if control:
-            x = runner.get_states(alive)
-            finite = np.all(np.isfinite(x), axis=1)
-            if not finite.all():
-                reason[alive[~finite]] = 1
-                end[alive[~finite]] = step
-                alive, x = alive[finite], x[finite]
-                if not alive.size:
-                    break
-            u = np.asarray(controller(x), dtype=float).reshape(-1)
-            if limit is not None:
-                u = np.clip(u, -limit, limit)
-            torque[alive] = u
-            norm = np.linalg.norm(controller.transverse(x), axis=1)
-            last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
-            if step >= judge_from:
-                worst[alive] = np.maximum(worst[alive], norm)
-        runner.update_contact_geometry(alive)
-        if control:
-            slip[alive] = runner.slip_speeds(alive)
-        runner.advance(torque[alive], alive)
-        steps_done += alive.size
-        if step >= settle:
-            # The summed contact force on the ball, solved at the state before the step, along the
-            # outward normal n_out = k x tau of that state's tangent (world frame).
-            tx, ty = runner.world_tangents(alive)
-            ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
-            fn = mass * (-(ax) * ty + (ay - gravity_y) * tx)
-            fn_min[alive] = np.minimum(fn_min[alive], fn)
-            slip_max[alive] = np.maximum(slip_max[alive], slip[alive])
-            torque_peak[alive] = np.maximum(torque_peak[alive], np.abs(torque[alive]))
-        without[alive] = rule.count_without_contact(
-            without[alive], runner.ncon[alive], step, VECTOR
-        )
+        u = np.asarray(controller(x), dtype=float).reshape(-1)
+        if limit is not None:
+            u = np.clip(u, -limit, limit)
+        norm = np.linalg.norm(controller.transverse(x), axis=1)
+        last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
+        if step * dt >= judge_from:
+            worst[alive] = np.maximum(worst[alive], norm)
+        runner.update_contact_geometry(alive, impedance=True)
+        slip = runner.slip_speeds(alive)
+        longest = np.zeros(alive.size, dtype=int)
+        for sub in range(per_control):
+            if sub:
+                runner.update_contact_geometry(alive, impedance=False)
+            runner.advance(u if sub == 0 else None, alive)
+            if step + sub >= rule.settle_steps:
+                # The summed contact force on the ball, solved at the state before the step,
+                # along the outward normal n_out = k x tau of that state's tangent (world).
+                tx, ty = runner.world_tangents(alive)
+                ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
+                fn_min[alive] = np.minimum(fn_min[alive], mass * (-ax * ty + (ay - gravity_y) * tx))
+            without[alive] = rule.count_without_contact(
+                without[alive], runner.ncon[alive], step + sub
+            )
+            longest = np.maximum(longest, without[alive])
+        steps_done += alive.size * per_control
+        if step >= rule.settle_steps:
+            slip_max[alive] = np.maximum(slip_max[alive], slip)
+            torque_peak[alive] = np.maximum(torque_peak[alive], np.abs(u))
         code = rule.reason_code(
             step=step,
             finite=True,
             warned=runner.warnings(alive) > 0,
-            slip=slip[alive] if control else 0.0,
-            without=without[alive],
+            slip=slip,
+            without=longest,
             ball_y=runner.ball_heights(alive),
             xp=VECTOR,
         )
         ended = code > 0
         if ended.any():
             reason[alive[ended]] = code[ended]
-            end[alive[ended]] = step + 1
+            end[alive[ended]] = step + per_control
             alive = alive[~ended]
-        if progress is not None and step % 100 == 99:
-            progress(100 * n)
+        if progress is not None and k % 100 == 99:
+            progress(100 * per_control * n)
     verdict = np.array(
         [
             REASONS[r] if r else ("attracted" if w <= rule.converge_tol else "not_converged")
@@ -195,7 +194,9 @@ def _run_chunk(params, model, controller, states, config, nthread, progress):
         dtype=object,
     )
     finished = reason == 0
-    converged_at = np.where(finished & (verdict == "attracted"), last_bad + dt, np.nan)
+    converged_at = np.where(
+        finished & (verdict == "attracted"), last_bad + dt * per_control, np.nan
+    )
     part = {
         "verdict": verdict,
         "transverse_norm_final": np.where(finished, worst, np.nan),

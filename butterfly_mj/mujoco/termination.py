@@ -92,11 +92,12 @@ class Termination:
     def settle_steps(self) -> int:
         return int(round(self.settle_s / self.timestep))
 
-    def count_without_contact(self, without: Any, ncon: Any, step: int, xp: SimpleNamespace) -> Any:
-        """Consecutive physics steps without a ball-plate contact, after the settling time."""
+    def count_without_contact(self, without: Any, ncon: Any, step: int) -> Any:
+        """Consecutive physics steps without a ball-plate contact, after the settling time
+        (integers or integer arrays: the count grows where ``ncon`` is 0 and resets elsewhere)."""
         if step < self.settle_steps:
             return 0 * without
-        return xp.where(ncon == 0, without + 1, 0 * without)
+        return (without + 1) * (ncon == 0)
 
     def reason_code(
         self,

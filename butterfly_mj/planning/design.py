@@ -12,6 +12,12 @@ lowest admissible level; it is found in closed form from two margins:
 The remaining constraints are checked on that orbit: alpha sign-definite (condition 3.7),
 F_n >= ``fn_min_over_mg`` m g everywhere, |F_s|/F_n <= ``friction_max``. The search is a grid over
 each family's parameters (progress bar) followed by a Nelder-Mead refinement of the best point.
+
+Robust design (``robust_box``): a preset (a family member and an initial speed) is planned on
+whatever robot it is used with, so it should stay feasible when the robot differs from the
+nominal one. For each candidate the initial speed is raised from the nominal admissible one until
+the preset, planned on each corner of the parameter box (default m, R_b, rim_delta2 each +-10 %:
+:data:`ROBUST_BOX`), meets every bound; the candidate reports its worst-case margins.
 """
 
 from __future__ import annotations
@@ -32,7 +38,17 @@ from butterfly_mj.planning.orbit import plan_orbit
 from butterfly_mj.planning.presets import FAMILIES, make_vhc
 from butterfly_mj.planning.reduced import FeasibilityError, ReducedDynamics, ZeroDynamics
 
-__all__ = ["DesignSettings", "Candidate", "evaluate_candidate", "design_orbit", "format_table"]
+__all__ = [
+    "DesignSettings",
+    "Candidate",
+    "ROBUST_BOX",
+    "box_corners",
+    "corner_labels",
+    "parse_box",
+    "evaluate_candidate",
+    "design_orbit",
+    "format_table",
+]
 
 TWO_PI = 2.0 * np.pi
 
@@ -50,6 +66,7 @@ class DesignSettings:
     report_b: tuple[float, float, int] = (-0.25, 0.1, 15)
     surov_a: tuple[float, float, int] = (-0.1, 0.1, 21)
     n_grid: int = 512
+    robust_box: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         check(self)
@@ -79,9 +96,127 @@ class Candidate:
     separatrix_margin: float = float("nan")
     feasible: bool = False
     reason: str = ""
+    worst: dict[str, float] = dataclasses.field(default_factory=dict)
+    corners_failing: int = 0
 
     def row(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+#: The parameter box of ``design --robust``: each parameter varied by this fraction.
+ROBUST_BOX = (("m", 0.1), ("R_b", 0.1), ("rim_delta2", 0.1))
+
+
+def parse_box(text: str) -> tuple[tuple[str, float], ...]:
+    """The box of ``--box NAME=FRACTION,...`` (parameter names of ``--param``)."""
+    from butterfly_mj.model.params import is_settable
+
+    box = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            frac = float(value)
+        except ValueError:
+            frac = float("nan")
+        if not sep or not is_settable(name) or not 0 < frac < 1:
+            raise UserInputError(
+                f"--box {item!r}: expected NAME=FRACTION with a --param name and 0 < FRACTION < 1"
+            )
+        box.append((name, frac))
+    if not box:
+        raise UserInputError("--box: name at least one parameter")
+    return tuple(box)
+
+
+def box_corners(params: RobotParams, box: tuple[tuple[str, float], ...]) -> list[RobotParams]:
+    """The 2^k corners of a box of relative changes around ``params`` (the last name varies
+    fastest; :func:`corner_labels` names them in the same order)."""
+    corners = [params]
+    for name, rel in box:
+        value = getattr(params, name)
+        corners = [c.replace(**{name: value * (1 + s * rel)}) for c in corners for s in (-1, 1)]
+    return corners
+
+
+def corner_labels(box: tuple[tuple[str, float], ...]) -> list[str]:
+    """Names of :func:`box_corners`' corners, e.g. ``'m -10%, R_b +10%'``."""
+    labels = [""]
+    for name, rel in box:
+        labels = [f"{lab}{', ' if lab else ''}{name} {s}{rel:.0%}" for lab in labels for s in "-+"]
+    return labels
+
+
+def _corner_check(
+    corner: RobotParams, vhc_of, phidot0: float, settings: DesignSettings
+) -> dict[str, float] | str:
+    """The margins of the preset's orbit planned on a perturbed robot (its VHC built on that
+    robot's geometry, as ``plan`` builds it, started at (0, phidot0)), or why it has none."""
+    geometry = RimGeometry.from_params(corner)
+    try:
+        orbit = plan_orbit(
+            ReducedDynamics(corner, vhc_of(geometry), geometry), 0.0, phidot0,
+            n_grid=settings.n_grid, cross_check=False,
+        )  # fmt: skip
+    except FeasibilityError as exc:
+        return str(exc).split(":")[0]
+    feas = orbit_feasibility(orbit, n=max(301, settings.n_grid // 2))
+    return {
+        "Fn_min_over_mg": feas["Fn_min_N"] / (corner.m * corner.g),
+        "friction_ratio_max": feas["friction_ratio_max"],
+        "separatrix_margin": orbit.separatrix_margin,
+        "phidot_min": orbit.phidot_min,
+        "phidot_max": orbit.phidot_max,
+    }
+
+
+def _fault(check: dict[str, float] | str, settings: DesignSettings) -> tuple[str, bool]:
+    """The first design bound a corner's orbit breaks ('' if none), and whether a faster start
+    can mend it (the separatrix margin and the speed floor grow with phidot0; F_n falls and the
+    friction ratio rises with it, and a VHC that breaks condition 3.7 stays broken)."""
+    if isinstance(check, str):
+        return check, "below the separatrix" in check
+    if check["Fn_min_over_mg"] < settings.fn_min_over_mg:
+        return f"min F_n {check['Fn_min_over_mg']:.2f} m g < {settings.fn_min_over_mg}", False
+    if check["friction_ratio_max"] > settings.friction_max:
+        return f"|F_s|/F_n {check['friction_ratio_max']:.2f} > {settings.friction_max}", False
+    if check["separatrix_margin"] < settings.min_margin:
+        return f"separatrix margin {check['separatrix_margin']:.2f} < {settings.min_margin}", True
+    if check["phidot_min"] < settings.phidot_floor:
+        return f"min phi' {check['phidot_min']:.2f} < {settings.phidot_floor}", True
+    return "", True
+
+
+def _robust_phidot0(params, vhc_of, phidot0: float, settings: DesignSettings) -> tuple:
+    """The least phidot0 (from the nominal admissible one up, by 4 %) at which every corner of
+    the box meets the design bounds, with the worst margins there; else (nan, why): the speed
+    at which the fewest corners failed and what broke there. The middle item is the number of
+    corners failing (0 on success). The search stops at the first speed where a corner breaks
+    a bound that more speed cannot mend."""
+    corners = box_corners(params, settings.robust_box)
+    labels = corner_labels(settings.robust_box)
+    closest: tuple[int, float, list[str]] = (len(corners) + 1, phidot0, [])
+    for step in range(40):
+        v0 = phidot0 * 1.04**step
+        checks = [_corner_check(c, vhc_of, v0, settings) for c in corners]
+        faults = [(lab, *_fault(c, settings)) for lab, c in zip(labels, checks, strict=True)]
+        faults = [(lab, text, fixable) for lab, text, fixable in faults if text]
+        if not faults:
+            return v0, 0, {
+                "Fn_min_over_mg": min(c["Fn_min_over_mg"] for c in checks),
+                "friction_ratio_max": max(c["friction_ratio_max"] for c in checks),
+                "separatrix_margin": min(c["separatrix_margin"] for c in checks),
+                "phidot_min": min(c["phidot_min"] for c in checks),
+                "phidot_max": max(c["phidot_max"] for c in checks),
+            }
+        if len(faults) < closest[0]:
+            closest = (len(faults), v0, [f"{lab}: {text}" for lab, text, _ in faults])
+        if not all(fixable for _, _, fixable in faults):
+            break
+    n, v0, texts = closest
+    return float("nan"), n, (
+        f"no phidot0 from {phidot0:.3g} rad/s up fits every corner; closest, {n} of"
+        f" {len(corners)} failing at {v0:.3g}: " + "; ".join(texts[:3])
+    )
 
 
 def _admissible_level(zero: ZeroDynamics, settings: DesignSettings) -> float:
@@ -113,8 +248,17 @@ def evaluate_candidate(
             cand.reason = "not every rotation is periodic"
             return cand
         level = _admissible_level(zero, settings)
-        phidot0 = float(np.sqrt(zero.velocity_squared(0.0, level)))
-        orbit = plan_orbit(reduced, 0.0, phidot0 * (1 + 1e-9), n_grid=n_grid)
+        phidot0 = float(np.sqrt(zero.velocity_squared(0.0, level))) * (1 + 1e-9)
+        if settings.robust_box:
+            vhc_of = lambda geo: make_vhc(family, a, b, geo)  # noqa: E731
+            phidot0, cand.corners_failing, worst = _robust_phidot0(
+                params, vhc_of, phidot0, settings
+            )
+            if not np.isfinite(phidot0):
+                cand.reason = worst
+                return cand
+            cand.worst = worst
+        orbit = plan_orbit(reduced, 0.0, phidot0, n_grid=n_grid)
     except FeasibilityError as exc:
         cand.reason = str(exc).split(":")[0]
         return cand
@@ -155,13 +299,14 @@ def design_orbit(
     *,
     progress: bool = True,
     refine: bool = True,
-) -> tuple[Candidate, list[Candidate]]:
+) -> tuple[Candidate | None, list[Candidate]]:
     """Search the families for the feasible orbit with the lowest max phi'.
 
     Returns
     -------
-    best : Candidate
-        The refined optimum, re-evaluated on a fine grid.
+    best : Candidate or None
+        The refined optimum, re-evaluated on a fine grid; None when a robust search finds no
+        candidate feasible on every corner (a search without a box raises instead).
     table : list of Candidate
         Every grid candidate, best first (feasible before infeasible).
     """
@@ -171,9 +316,13 @@ def design_orbit(
         evaluate_candidate(params, geometry, fam, a, b, settings)
         for fam, a, b in tqdm(_grid_points(settings), desc="design", disable=not progress)
     ]
-    table.sort(key=lambda c: (not c.feasible, c.phidot_max))
+    # Feasible first (slowest first); then, for a robust search, those failing fewest corners.
+    table.sort(key=lambda c: (not c.feasible, c.corners_failing or 99 * (not c.feasible),
+                              c.phidot_max))  # fmt: skip
     feasible = [c for c in table if c.feasible]
     if not feasible:
+        if settings.robust_box:
+            return None, table
         raise FeasibilityError(
             "design: no candidate meets the constraints; relax --min-margin, --phidot-floor,"
             " --fn-min or --friction-max"

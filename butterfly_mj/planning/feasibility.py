@@ -2,18 +2,45 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from butterfly_mj.fields import check, setting
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
-__all__ = ["invariance_torque", "orbit_feasibility", "orbit_summary"]
+__all__ = [
+    "FeasibilityBounds",
+    "invariance_torque",
+    "orbit_feasibility",
+    "orbit_verdict",
+    "orbit_summary",
+]
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
+
+
+@dataclasses.dataclass(frozen=True)
+class FeasibilityBounds:
+    """What an orbit must meet to be run on the robot (``plan`` checks these; ``design`` has
+    its own, stricter, design margins)."""
+
+    fn_min_over_mg: float = setting(
+        0.1, "least normal force along the orbit [m g] (the contact is unilateral)", lo=0,
+        hi=10, flag="--fn-min",
+    )  # fmt: skip
+    friction_max: float = setting(1.0, "largest |F_s|/F_n (the friction coefficient)", lo=0, hi=10)
+    min_margin: float = setting(
+        0.0, "least separatrix margin (H - H_sep)/(H_sep - min J)", lo=0, hi=10
+    )
+    phidot_floor: float = setting(0.0, "least phi' on the orbit [rad/s]", lo=0, hi=20)
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def invariance_torque(model: GeneralizedModel, orbit: PeriodicOrbit, phi: ArrayLike) -> Array:
@@ -56,12 +83,45 @@ def orbit_feasibility(orbit: PeriodicOrbit, *, n: int = 2001) -> dict[str, Any]:
     }
 
 
-def orbit_summary(orbit: PeriodicOrbit) -> dict[str, Any]:
-    """The numbers ``butterfly-mj plan`` reports for an orbit (JSON-ready)."""
+def orbit_verdict(orbit: PeriodicOrbit, bounds, feas: dict | None = None) -> list[str]:
+    """The bounds of ``bounds`` (fields of :class:`FeasibilityBounds`) the orbit breaks, each
+    as a sentence naming the quantity, where and by how much; empty when it is feasible.
+    (Condition 3.7 and the separatrix are checked by the planner itself.)"""
+    feas = feas or orbit_feasibility(orbit)
+    params = orbit.reduced.params
+    mg = params.m * params.g
+    reasons = []
+    where = float(np.mod(feas["phi"][int(np.argmin(feas["Fn"]))], TWO_PI))
+    if feas["Fn_min_N"] < bounds.fn_min_over_mg * mg:
+        reasons.append(
+            f"F_n falls to {feas['Fn_min_N'] / mg:.3g} m g at phi = {where:.3f} rad, below"
+            f" {bounds.fn_min_over_mg:g} m g"
+            + (" (negative: the ball would leave the rim)" if feas["Fn_min_N"] < 0 else "")
+        )
+    if feas["friction_ratio_max"] > bounds.friction_max:
+        reasons.append(
+            f"|F_s|/F_n reaches {feas['friction_ratio_max']:.3g}, above {bounds.friction_max:g}"
+            " (the ball would slip)"
+        )
+    if orbit.separatrix_margin < bounds.min_margin:
+        reasons.append(
+            f"separatrix margin {orbit.separatrix_margin:.3g} below {bounds.min_margin:g}"
+        )
+    if orbit.phidot_min < bounds.phidot_floor:
+        reasons.append(f"phi' falls to {orbit.phidot_min:.3g} rad/s, below {bounds.phidot_floor:g}")
+    return reasons
+
+
+def orbit_summary(orbit: PeriodicOrbit, bounds: FeasibilityBounds | None = None) -> dict[str, Any]:
+    """The numbers ``butterfly-mj plan`` reports for an orbit (JSON-ready), with the verdict
+    against ``bounds``."""
     params = orbit.reduced.params
     feas = orbit_feasibility(orbit)
+    reasons = orbit_verdict(orbit, bounds or FeasibilityBounds(), feas)
     mg = params.m * params.g
     return {
+        "feasible": not reasons,
+        "infeasible_reasons": reasons,
         "period_s": orbit.period,
         "period_time_integration_s": orbit.period_time_integration,
         "phidot_max": orbit.phidot_max,

@@ -107,14 +107,31 @@ class PeriodicOrbit:
         laps = np.floor(t / self.period)
         return self.phi0 + TWO_PI * laps + self._time_spline(t - laps * self.period)
 
+    def plate_motion(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """(theta*(t), theta*'(t), theta*''(t)) of the plates on the orbit [rad, rad/s, rad/s^2]
+        (a prescribed plate motion, :data:`butterfly_mj.model.analytic_sim.PlateMotion`)."""
+        phi = self.phi_of_time(t)
+        th, d1, d2 = self.vhc.evaluate(phi)
+        v, a = self.phidot(phi), self.phiddot(phi)
+        return th, d1 * v, d2 * v * v + d1 * a
+
     def describe(self) -> dict[str, Any]:
         return {**self.vhc.describe(), "phi0": self.phi0, "phidot0": self.phidot0}
 
 
 def plan_orbit(
-    reduced: ReducedDynamics, phi0: float, phidot0: float, *, n_grid: int = 4096
+    reduced: ReducedDynamics,
+    phi0: float,
+    phidot0: float,
+    *,
+    n_grid: int = 4096,
+    zero: ZeroDynamics | None = None,
+    cross_check: bool = True,
 ) -> PeriodicOrbit:
     """The periodic orbit of the second kind through (phi0, phidot0).
+
+    ``zero`` reuses the zero dynamics of ``reduced`` (a search over levels of one VHC);
+    ``cross_check=False`` skips the independent time integration (its fields are then NaN).
 
     Raises
     ------
@@ -130,7 +147,8 @@ def plan_orbit(
             f"phidot0: must be positive (the ball rolls in the direction of increasing phi),"
             f" got {phidot0!r}"
         )
-    zero = ZeroDynamics(reduced, n_grid=n_grid)
+    zero = zero or ZeroDynamics(reduced, n_grid=n_grid)
+    n_grid = zero.grid.size - 1
     level = float(zero.integral_of_motion(phi0, phidot0))
     lap = np.linspace(phi0, phi0 + TWO_PI, n_grid + 1)
     y = zero.velocity_squared(lap, level)
@@ -172,31 +190,11 @@ def plan_orbit(
     phidot_spline = CubicSpline(rel, phidot, bc_type="periodic")
     time_spline = CubicSpline(times, rel)
 
-    # Independent check: integrate alpha phi'' + beta phi'^2 + gamma = 0 in time.
-    def rhs(t: float, x: Array) -> Array:
-        a, b, g = reduced.coefficients(np.array([x[0]]))
-        return np.array([x[1], float(-(b[0] * x[1] ** 2 + g[0]) / a[0])])
-
-    def lap_done(t: float, x: Array) -> float:
-        return x[0] - phi0 - TWO_PI
-
-    lap_done.terminal = True  # type: ignore[attr-defined]
-    sol = solve_ivp(
-        rhs,
-        (0.0, 10 * period),
-        [phi0, phidot0],
-        method="DOP853",
-        rtol=1e-12,
-        atol=1e-12,
-        events=lap_done,
-        dense_output=True,
+    period_ti, phidot_mismatch = (
+        _time_integration_check(reduced, phi0, phidot0, period, phidot_spline)
+        if cross_check
+        else (float("nan"), float("nan"))
     )
-    if not sol.t_events[0].size:
-        raise FeasibilityError("time integration of the zero dynamics did not complete a lap")
-    period_ti = float(sol.t_events[0][0])
-    t_check = np.linspace(0.0, period_ti, 400)
-    phi_t, phidot_t = sol.sol(t_check)
-    phidot_mismatch = float(np.max(np.abs(phidot_t - phidot_spline(phi_t - phi0))))
     j_min = float(np.min(zero.j(lap)))
     margin = (level - h_sep) / (h_sep - j_min) if h_sep > j_min else float("inf")
     return PeriodicOrbit(
@@ -214,3 +212,26 @@ def plan_orbit(
         _phidot_spline=phidot_spline,
         _time_spline=time_spline,
     )
+
+
+def _time_integration_check(reduced, phi0, phidot0, period, phidot_spline) -> tuple[float, float]:
+    """The period and the largest phi' difference from integrating the zero dynamics
+    alpha phi'' + beta phi'^2 + gamma = 0 in time (independent of the exact solution)."""
+
+    def rhs(t: float, x: Array) -> Array:
+        a, b, g = reduced.coefficients(np.array([x[0]]))
+        return np.array([x[1], float(-(b[0] * x[1] ** 2 + g[0]) / a[0])])
+
+    def lap_done(t: float, x: Array) -> float:
+        return x[0] - phi0 - TWO_PI
+
+    lap_done.terminal = True  # type: ignore[attr-defined]
+    sol = solve_ivp(
+        rhs, (0.0, 10 * period), [phi0, phidot0], method="DOP853", rtol=1e-12, atol=1e-12,
+        events=lap_done, dense_output=True,
+    )  # fmt: skip
+    if not sol.t_events[0].size:
+        raise FeasibilityError("time integration of the zero dynamics did not complete a lap")
+    period_ti = float(sol.t_events[0][0])
+    phi_t, phidot_t = sol.sol(np.linspace(0.0, period_ti, 400))
+    return period_ti, float(np.max(np.abs(phidot_t - phidot_spline(phi_t - phi0))))

@@ -10,6 +10,7 @@ not import :mod:`controllers`.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -17,9 +18,10 @@ from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
-from butterfly_mj.model.analytic_sim import ExcessiveRun, simulate_excessive
-from butterfly_mj.model.dynamics import ExcessiveModel
+from butterfly_mj.model.analytic_sim import simulate_excessive
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.sampled_sim import simulate_sampled
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = [
@@ -43,6 +45,36 @@ def start_state(orbit: PeriodicOrbit, start: str) -> Array:
     raise UserInputError(f"--start: expected one of {', '.join(START_STATES)}, got {start!r}")
 
 
+@dataclasses.dataclass
+class ClosedLoopRun:
+    """Samples of an analytic closed loop: t (n,), states (n, 4), torque (n,), Fn (n,)."""
+
+    t: Array
+    states: Array
+    torque: Array
+    Fn: Array
+    lost_contact: bool
+
+
+def _continuous(params, controller, x0, duration, sample_rate) -> ClosedLoopRun:
+    run = simulate_excessive(
+        ExcessiveModel(params), x0, duration, torque=lambda t, x: controller(x), rtol=1e-10,
+        atol=1e-12, sample_rate=sample_rate, stop_at_lift_off=True,
+    )  # fmt: skip
+    return ClosedLoopRun(run.t, run.states, run.torque, run.forces[:, 0], run.lifted_off)
+
+
+def _sampled(params, controller, x0, duration) -> ClosedLoopRun:
+    run = simulate_sampled(
+        GeneralizedModel(params), controller, [x0], duration,
+        control_period=controller.hold_period, unilateral=True,
+    )  # fmt: skip
+    n = int(np.sum(np.isfinite(run.torque[0])))
+    return ClosedLoopRun(
+        run.t[:n], run.states[0, :n], run.torque[0, :n], run.Fn[0, :n], bool(run.lost_contact[0])
+    )
+
+
 def simulate_closed_loop(
     params: RobotParams,
     orbit: PeriodicOrbit,
@@ -52,36 +84,39 @@ def simulate_closed_loop(
     duration: float = 10.0,
     tol: float = 1e-3,
     sample_rate: float = 200.0,
-) -> tuple[dict[str, Any], ExcessiveRun, Array]:
-    """Run the analytic closed loop; returns the summary, the run and x_perp (n, 3)."""
+) -> tuple[dict[str, Any], ClosedLoopRun, Array]:
+    """Run the analytic closed loop; returns the summary, the run and x_perp (n, 3).
+
+    A controller with a ``hold_period`` (sampled-data gains) runs as a digital loop: its torque
+    held for each period (:func:`~butterfly_mj.model.sampled_sim.simulate_sampled`); otherwise
+    the torque acts continuously on the constrained model. Either way the contact is judged
+    unilateral: the run ends with ``lost_contact`` where the normal-force multiplier F_n falls
+    below zero (the real ball leaves the rim there), and then it has not converged.
+    """
     if not (np.isfinite(duration) and duration > 0):
         raise UserInputError(f"--duration: must be positive, got {duration}")
     if not (np.isfinite(tol) and tol > 0):
         raise UserInputError(f"--tol: must be positive, got {tol}")
     x0 = start_state(orbit, start)
-    run = simulate_excessive(
-        ExcessiveModel(params),
-        x0,
-        duration,
-        torque=lambda t, x: controller(x),
-        rtol=1e-10,
-        atol=1e-12,
-        sample_rate=sample_rate,
-    )
+    if getattr(controller, "hold_period", None):
+        run = _sampled(params, controller, x0, duration)
+    else:
+        run = _continuous(params, controller, x0, duration, sample_rate)
     x_perp = controller.transverse(run.states)
     norm = np.linalg.norm(x_perp, axis=1)
     last = run.t >= run.t[-1] - min(orbit.period, run.t[-1] / 2)
-    Fn = run.forces[:, 0]
     summary = {
         "model": "analytic",
+        "loop": "sampled" if getattr(controller, "hold_period", None) else "continuous",
         "start": start,
         "duration_s": float(run.t[-1]),
-        "converged": bool(np.max(norm[last]) <= tol),
+        "converged": bool(np.max(norm[last]) <= tol) and not run.lost_contact,
+        "terminated_reason": "lost_contact" if run.lost_contact else None,
         "transverse_norm_final": float(norm[-1]),
         "transverse_norm_max": float(np.max(norm)),
         "transverse_norm_last_period": float(np.max(norm[last])),
-        "Fn_min_N": float(np.min(Fn)),
-        "lost_contact": bool(np.any(Fn <= 0)),
+        "Fn_min_N": float(np.min(run.Fn)),
+        "lost_contact": run.lost_contact,
         "torque_peak_Nm": float(np.max(np.abs(run.torque))),
         "phidot_min": float(np.min(run.states[:, 3])),
         "controller": controller.describe(),
@@ -89,7 +124,7 @@ def simulate_closed_loop(
     return summary, run, x_perp
 
 
-def plot_closed_loop(run: ExcessiveRun, x_perp: Array, title: str):
+def plot_closed_loop(run: ClosedLoopRun, x_perp: Array, title: str):
     """Transverse coordinates, normal force, torque and the phase plane of a closed-loop run."""
     import matplotlib.pyplot as plt
 
@@ -100,7 +135,7 @@ def plot_closed_loop(run: ExcessiveRun, x_perp: Array, title: str):
     ax.set(xlabel="t [s]", title="transverse coordinates")
     ax.legend()
     ax = axes[0, 1]
-    ax.plot(run.t, run.forces[:, 0] * 1e3)
+    ax.plot(run.t, run.Fn * 1e3)
     ax.axhline(0, color="k", lw=0.5)
     ax.set(xlabel="t [s]", ylabel="F_n [mN]", title="normal force multiplier (> 0: contact)")
     ax = axes[1, 0]

@@ -52,7 +52,7 @@ def cross_validate(
     Returns
     -------
     summary : dict
-        ``periods``, ``Fn_rel_rms_err``, ``Fs_rms_err_N``, ``Fn_min_mujoco_N``,
+        ``periods``, ``Fn_rel_rms_err``, ``Fs_rms_err_N``, ``Fs_rel_rms_err``, ``Fn_min_mujoco_N``,
         ``Fn_min_analytic_N``, ``phi_err_one_period_rad`` and details.
     log : EpisodeLog
     series : dict of arrays
@@ -89,6 +89,9 @@ def cross_validate(
         ),
         "Fs_rms_err_N": float(np.sqrt(np.mean((fs_mj - fs_an) ** 2))),
         "Fs_rms_N": float(np.sqrt(np.mean(fs_an**2))),
+        "Fs_rel_rms_err": float(
+            np.sqrt(np.mean((fs_mj - fs_an) ** 2)) / np.sqrt(np.mean(fs_an**2))
+        ),
         "Fn_min_mujoco_N": float(np.min(fn_mj)),
         "Fn_min_analytic_N": float(np.min(fn_an)),
         "Fn_min_mujoco_raw_N": float(np.min(log.Fn.sum(axis=1)[settled])),

@@ -17,12 +17,17 @@ Scenarios (each returns its numbers; :func:`validate` gathers the JSON of
 ``driven``
     From a state on the planned orbit, the orbit's invariance torque applied open loop to both
     models for 0.5 s: the largest phi difference.
+``fast`` (given a fast orbit and its controller)
+    The closed loop on surov2015 for 60 s from the orbit and from rest (contact drops counted
+    at every physics step, MuJoCo's F_n against the multiplier), and the plates driven along the
+    orbit's theta(t) in both models in 0.1 s windows; locked plates also from phi0 = 0.55.
 
 Everything counts MuJoCo warnings and the ball's out-of-plane excursion |z|.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -32,10 +37,13 @@ from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
-from butterfly_mj.model.analytic_sim import simulate_generalized
+from butterfly_mj.model.analytic_sim import simulate_generalized, simulate_prescribed
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco.drive import run_driven
+from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.planning.feasibility import invariance_torque
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from butterfly_mj.planning.presets import orbit_from_preset
@@ -193,6 +201,55 @@ def driven_plates(
     }
 
 
+def fast_closed_loop(
+    params: RobotParams, orbit: PeriodicOrbit, controller, *, duration: float = 60.0
+) -> dict[str, Any]:
+    """Closed loop on a fast orbit (surov2015) from the orbit and from rest: contact drops
+    counted at every physics step, MuJoCo's F_n against the multiplier, transverse norms."""
+    sim = ButterflyMujoco.from_params(params)
+    mg = params.m * params.g
+    drops, errors, norms = 0, [], {}
+    for start, x0 in (("orbit", orbit.state(np.array(orbit.phi0))), ("rest", np.zeros(4))):
+        log = run_episode(
+            sim, controller, x0, EpisodeConfig(duration=duration), period_s=orbit.period
+        )
+        summary = log.summary()
+        drops += log.contact_drops
+        settled = log.t >= log.termination.settle_s + 0.05
+        errors.append((log.Fn.sum(axis=1) - log.Fn_analytic)[settled] / mg)
+        norms[start] = summary["transverse_norm_last_period"]
+        if summary["terminated_reason"]:
+            norms[f"{start}_terminated"] = summary["terminated_reason"]
+    err = np.concatenate(errors)
+    return {
+        "contact_drops_fast": int(drops),
+        "Fn_err_rms_over_mg_fast": float(np.sqrt(np.mean(err**2))),
+        "Fn_err_max_over_mg_fast": float(np.max(np.abs(err))),
+        "transverse_norm_last_period_fast": norms,
+        "phidot_max_fast": orbit.phidot_max,
+        "warnings": sim.warnings(),
+    }
+
+
+def driven_fast(
+    params: RobotParams, orbit: PeriodicOrbit, *, window: float = 0.1, windows: int = 12
+) -> dict[str, Any]:
+    """Plates driven along the orbit's theta(t) in both models from the orbit's state, in short
+    windows spread over one period (the ball is unstable under prescribed plates, so errors are
+    compared over ``window`` seconds, re-anchored at each start)."""
+    sim = ButterflyMujoco.from_params(params)
+    model = GeneralizedModel(params)
+    worst, track = 0.0, 0.0
+    for t0 in np.linspace(0.0, orbit.period, windows, endpoint=False):
+        x0 = orbit.state(orbit.phi_of_time(t0))
+        rec = run_driven(sim, orbit.plate_motion, x0, window, t0=t0)
+        ref = simulate_prescribed(model, orbit.plate_motion, x0[1], x0[3], rec["t"])
+        worst = max(worst, float(np.max(np.abs(rec["state"][:, 1] - ref[:, 1]))))
+        track = max(track, float(np.max(np.abs(rec["theta_error"]))))
+    return {"driven_fast_phi_err_max_rad": worst, "driven_fast_theta_track_max_rad": track,
+            "warnings": sim.warnings()}  # fmt: skip
+
+
 def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
     """Steps per second on one thread at the model's dt, rolling on locked plates.
 
@@ -224,16 +281,23 @@ def default_orbit(params: RobotParams) -> PeriodicOrbit:
 
 
 def validate(
-    params: RobotParams, orbit: PeriodicOrbit | None = None
+    params: RobotParams,
+    orbit: PeriodicOrbit | None = None,
+    *,
+    fast: tuple[PeriodicOrbit, Any] | None = None,
 ) -> tuple[dict[str, Any], dict]:
-    """All scenarios; returns the JSON summary and the rolling run (for plots)."""
+    """All scenarios; returns the JSON summary and the rolling run (for plots). ``fast`` is a
+    fast orbit (surov2015) with its controller, for the closed loop at speed."""
     orbit = orbit or default_orbit(params)
     static = static_rest(params)
     rolling, rec = free_rolling(params)
+    rolling_fast, _ = free_rolling(params, phi0=0.55)
     glued = glued_pendulum(params)
     driven = driven_plates(params, orbit)
     rate = step_rate(params)
-    parts = (static, rolling, glued, driven)
+    parts = [static, rolling, rolling_fast, glued, driven]
+    details = {"static": static, "rolling": rolling, "rolling_0.55": rolling_fast,
+               "glued": glued, "driven": driven}  # fmt: skip
     summary = {
         "static_Fn_over_mg": static["static_Fn_over_mg"],
         "energy_loss_per_s": rolling["energy_loss_per_s"],
@@ -243,14 +307,38 @@ def validate(
         "Fn_err_max_over_mg": rolling["Fn_err_max_over_mg"],
         "pendulum_period_rel_err": glued["pendulum_period_rel_err"],
         "driven_phi_err_max_rad": driven["driven_phi_err_max_rad"],
-        "warnings": int(sum(p["warnings"] for p in parts)),
-        "ball_z_max_m": float(max(p.get("ball_z_max_m", 0.0) for p in parts)),
-        "steps_per_second": rate["steps_per_second"],
-        "steps_per_second_with_box_update": rate["steps_per_second_with_box_update"],
-        "details": {"static": static, "rolling": rolling, "glued": glued, "driven": driven},
-        "mujoco_version": mujoco.__version__,
-        "params": params.to_dict(),
+        "locked_fast_phi_err_max_rad": max(
+            rolling["phi_err_max_rad"], rolling_fast["phi_err_max_rad"]
+        ),
     }
+    if fast is not None:
+        fast_orbit, fast_controller = fast
+        closed = fast_closed_loop(params, fast_orbit, fast_controller)
+        drive = driven_fast(params, fast_orbit)
+        parts += [closed, drive]
+        details.update(fast_closed_loop=closed, driven_fast=drive)
+        summary.update(
+            {
+                k: closed[k]
+                for k in (
+                    "contact_drops_fast",
+                    "Fn_err_rms_over_mg_fast",
+                    "Fn_err_max_over_mg_fast",
+                    "transverse_norm_last_period_fast",
+                )
+            }
+        )
+        summary["driven_fast_phi_err_max_rad"] = drive["driven_fast_phi_err_max_rad"]
+    summary.update(
+        warnings=int(sum(p["warnings"] for p in parts)),
+        ball_z_max_m=float(max(p.get("ball_z_max_m", 0.0) for p in parts)),
+        steps_per_second=rate["steps_per_second"],
+        steps_per_second_with_box_update=rate["steps_per_second_with_box_update"],
+        details=details,
+        contact=dataclasses.asdict(ContactSettings()),
+        mujoco_version=mujoco.__version__,
+        params=params.to_dict(),
+    )
     return summary, rec
 
 
@@ -270,8 +358,8 @@ def plot_rolling(rec: dict, mg: float):
     return fig
 
 
-def validate_report(params: RobotParams) -> Report:
-    """The ``butterfly-mj validate-mujoco`` report."""
-    summary, rec = validate(params)
+def validate_report(params: RobotParams, *, fast: tuple | None = None) -> Report:
+    """The ``butterfly-mj validate-mujoco`` report (``fast``: see :func:`validate`)."""
+    summary, rec = validate(params, fast=fast)
     figure = lambda: plot_rolling(rec, params.m * params.g)  # noqa: E731
     return Report("validate-mujoco", summary, {"validate_rolling.png": figure})

@@ -4,13 +4,13 @@
        d=0.025 g=9.81 rim_delta0=0.1095 rim_delta2=0.0405
        effective_radius=0.01084677371 -->
   <compiler angle="radian" meshdir="assets" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="0.001" gravity="0 -9.81 0"
+  <option timestep="0.00025" gravity="0 -9.81 0"
           integrator="implicitfast" cone="elliptic"/>
 
   <default>
     <default class="rim_piece">
       <geom contype="1" conaffinity="1" condim="3" group="3" rgba="0.9 0.9 0.2 0.5"
-            friction="1 0.005 0.0001" solref="0.002 1"
+            friction="1 0.005 0.0001" solref="0.0005 1"
             solimp="0.95 0.99 0.001"/>
     </default>
   </default>
@@ -48,8 +48,8 @@
   </worldbody>
 
   <contact>
-    <pair name="ball_front" geom1="ball" geom2="edge_front" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"/>
-    <pair name="ball_back" geom1="ball" geom2="edge_back" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"/>
+    <pair name="ball_front" geom1="ball" geom2="edge_front" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.0005 1" solimp="0.95 0.99 0.001"/>
+    <pair name="ball_back" geom1="ball" geom2="edge_back" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.0005 1" solimp="0.95 0.99 0.001"/>
   </contact>
 
   <custom>

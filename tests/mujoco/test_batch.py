@@ -1,24 +1,25 @@
 import numpy as np
 
 from butterfly_mj.mujoco.batch import BatchRunner
-from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
-from butterfly_mj.mujoco.files import load_model
+from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.planning.presets import orbit_from_preset
-from controllers.synthesis import stabilize
 
 
-def test_batched_episodes_equal_single_episodes(params):
-    orbit = orbit_from_preset(params, "designed")
-    ctrl = stabilize(orbit).controller
-    starts = np.vstack([orbit.state(np.array(0.0)), np.zeros(4), orbit.state(np.array(1.0))])
-    runner = BatchRunner(params, load_model(params), nsim=3)
+def test_batched_episodes_equal_single_episodes(params, designed, controller, mj_model):
+    """The batch (arrays, VECTOR) and the single simulation (floats, SCALAR) run the same
+    contact core: the same states after 0.3 s of closed loop, to rounding."""
+    starts = np.vstack([designed.state(np.array(0.0)), np.zeros(4), designed.state(np.array(1.0))])
+    runner = BatchRunner(params, mj_model, nsim=3)
     runner.set_states(starts)
     np.testing.assert_allclose(runner.get_states(), starts, atol=1e-12)
-    for _ in range(300):
-        runner.step(ctrl(runner.get_states()))
+    per_control = control_substeps(mj_model.opt.timestep, 1000.0)
+    for _ in range(300):  # the control period of run_episode: torque, then the held steps
+        u = controller(runner.get_states())
+        for sub in range(per_control):
+            runner.update_contact_geometry(impedance=sub == 0)
+            runner.advance(u if sub == 0 else None)
     final = runner.get_states()
-    sim = ButterflyMujoco.from_params(params)
+    sim = ButterflyMujoco(params, mj_model)
     for i, x0 in enumerate(starts):
-        log = run_episode(sim, ctrl, x0, EpisodeConfig(duration=0.301))
+        log = run_episode(sim, controller, x0, EpisodeConfig(duration=0.301))
         np.testing.assert_allclose(final[i], log.state[-1], atol=1e-9)

@@ -6,7 +6,7 @@ import pytest
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco import contact
-from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, run_episode
 from butterfly_mj.mujoco.log import load_log
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
@@ -61,10 +61,11 @@ def test_the_fast_loop_logs_what_the_public_step_api_gives(sim, designed, contro
     log = run_episode(sim, controller, x0, EpisodeConfig(duration=0.3))
     sim.set_state(x0)
     rows, forces = [], []
-    for _ in range(300):
+    per_control = control_substeps(sim.model.opt.timestep, 1000.0)
+    for _ in range(300):  # control periods: the torque, then the physics steps holding it
         x = sim.get_state()
         u = controller(np.array(x))
-        sim.update_contact_geometry()
+        sim.update_contact_geometry(impedance=True)
         th, dth, cx, cy, vx, vy = sim._plate_frame()
         tx, ty = sim._tangent
         slip = contact.slip_speed(vx, vy, tx, ty, sim.ball_spin(), dth, sim.radius)
@@ -72,6 +73,9 @@ def test_the_fast_loop_logs_what_the_public_step_api_gives(sim, designed, contro
         sim._ctrl[sim.actuator] = u
         mujoco.mj_step(sim.model, sim.data)
         forces.append(sim.contact_forces_per_plate())
+        for _ in range(per_control - 1):
+            sim.update_contact_geometry(impedance=False)
+            mujoco.mj_step(sim.model, sim.data)
     rows, forces = np.array(rows), np.array(forces)
     np.testing.assert_array_equal(log.state, rows[:, :4])
     np.testing.assert_array_equal(log.torque, rows[:, 4])
@@ -93,7 +97,7 @@ def test_control_rate_holds_the_torque_and_log_every_thins_the_log(sim, designed
     x0 = designed.state(np.array(0.0))
     log = run_episode(sim, controller, x0, EpisodeConfig(duration=1.0, control_rate=100.0))
     assert log.t.size == 100 and np.allclose(np.diff(log.t), 0.01)
-    assert log.physics_steps == 1000
+    assert log.physics_steps == round(1.0 / sim.model.opt.timestep)
     thin = run_episode(sim, controller, x0, EpisodeConfig(duration=1.0, log_every=10))
     full = run_episode(sim, controller, x0, EpisodeConfig(duration=1.0))
     np.testing.assert_array_equal(thin.state, full.state[::10])  # same physics, fewer rows

@@ -16,6 +16,7 @@ from butterfly_mj.mujoco.files import (
     packaged_model_dir,
 )
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.mujoco.settings import ContactSettings
 
 
 def test_checked_in_model_equals_generator_output(params, tmp_path):
@@ -83,7 +84,7 @@ def test_model_carries_the_parameters(params):
     assert m.body_inertia[m.body("plates").id][2] == pytest.approx(params.J_p)
     np.testing.assert_allclose(m.jnt_axis[m.joint("hinge").id], [0, 0, 1])
     assert m.geom_size[m.geom("ball").id][0] == pytest.approx(params.R_b)
-    assert m.opt.timestep == pytest.approx(1e-3)
+    assert m.opt.timestep == pytest.approx(ContactSettings().timestep)
     assert m.npair == 2 and all(m.pair_dim == 3)
 
 
@@ -95,21 +96,30 @@ def test_plate_mesh_is_a_closed_solid_of_the_rim_area(params):
     assert mesh.volume == pytest.approx(area * mjcf.PLATE_THICKNESS, rel=1e-5)
 
 
-def test_tangent_box_face_touches_the_rim_at_the_closest_point(params, geometry):
+def test_tangent_box_face_touches_the_rim_at_the_closest_point(params):
+    """The box face lies on the rim point nearest the ball centre, found here by brute force
+    over a dense sampling of the rim (independent of the Newton solve), tangent to the rim."""
     sim = ButterflyMujoco.from_params(params)
-    for phi in (0.4, -0.3, 0.1):  # on the top waist, where the plates carry the ball
+    v = np.linspace(-np.pi, np.pi, 400_001)
+    points = params.rim.point_derivatives(v, 0)[0]
+    for phi in (0.4, -0.3, 0.1, 1.5):
         sim.set_state([0.2, phi, 0.0, 0.0])
         m, d = sim.model, sim.data
-        geo = geometry.evaluate(np.array(phi))
-        rim_point = geo.rho - params.effective_radius * geo.n  # plate frame
+        th = 0.2
+        ball = d.qpos[sim.ball_qpos : sim.ball_qpos + 2]
+        centre = [math.cos(th) * ball[0] + math.sin(th) * ball[1],
+                  -math.sin(th) * ball[0] + math.cos(th) * ball[1]]  # fmt: skip
+        nearest = int(np.argmin(np.sum((points - centre) ** 2, axis=1)))
+        tangent = params.rim.point_derivatives(v[nearest], 1)[1]
+        tangent /= np.linalg.norm(tangent)
+        normal = np.array([-tangent[1], tangent[0]])
         body = sim.box_bodies[0]
-        pos = m.body_pos[body][:2]
         depth = m.geom_size[sim.box_geoms[0]][1]
-        np.testing.assert_allclose(pos + depth * geo.n, rim_point, atol=1e-12)
+        face = m.body_pos[body][:2] + depth * normal
+        np.testing.assert_allclose(face, points[nearest], atol=2e-6)  # the sampling's spacing
         angle = 2 * math.atan2(m.body_quat[body][3], m.body_quat[body][0])
-        np.testing.assert_allclose([math.cos(angle), math.sin(angle)], geo.tau, atol=1e-10)
-        for _ in range(3):  # set_state leaves the ball just touching; a step settles it
-            sim.step(0.0)
+        np.testing.assert_allclose([math.cos(angle), math.sin(angle)], tangent, atol=2e-5)
+        sim.step(0.0)  # set at its static penetration, the ball is in contact from the start
         assert d.ncon == 2
 
 

@@ -16,7 +16,9 @@ def test_state_round_trip_rolling_without_slip(sim, params):
         assert sim.slip_speed() < 1e-12
         geo = sim.geometry.evaluate(np.array(state[1]))
         expected_spin = state[2] - geo.ds * state[3] / params.effective_radius
-        assert sim.ball_spin() == pytest.approx(float(expected_spin), abs=1e-12)
+        # The start depth (static_penetration, ~0.2 um toward the hinge) slows the centre's
+        # speed along the rim by depth/|rho| ~ 1e-6, and the spin with it.
+        assert sim.ball_spin() == pytest.approx(float(expected_spin), rel=1e-5, abs=1e-12)
 
 
 def test_phi_unwraps_across_laps(sim):

@@ -42,8 +42,14 @@ def test_cli_plan_report_exits_2_then_reproduces_with_typo_radius(params, tmp_pa
     assert "condition 3.7" in err and "0.164" in err
     out = tmp_path / "plan.json"
     typo = f"effective_radius={params.R_b * params.d / 2}"
-    assert main(["plan", "--vhc", "report", "--param", typo, "--json", str(out)]) == 0
+    # With the typo radius the ball would have to spin 50 times faster: friction |F_s|/F_n
+    # reaches 3.85 (the report does not check it), so plan refuses it unless told.
+    assert main(["plan", "--vhc", "report", "--param", typo]) == 2
+    assert "|F_s|/F_n" in capsys.readouterr().err
+    args = ["plan", "--vhc", "report", "--param", typo, "--allow-infeasible", "--json", str(out)]
+    assert main(args) == 0
     data = json.loads(out.read_text())
+    assert data["feasible"] is False and data["friction_ratio_max"] > 1
     assert data["alpha_sign_definite"] is True
     assert data["phidot_max"] == pytest.approx(1.9, rel=1e-6)  # the report's max phi'
     assert data["period_s"] == pytest.approx(data["period_time_integration_s"], rel=1e-8)

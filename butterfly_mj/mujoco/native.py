@@ -1,0 +1,224 @@
+"""The physics steps of a control period of one simulation, in Python or (optionally) in C.
+
+A control period of :func:`~butterfly_mj.mujoco.episode.run_episode` is: ``begin()`` poses the
+contact boxes (and sets the impedance) for the state the controller read and returns the slip
+speed; ``steps()`` runs the period's physics steps, re-posing the boxes before each but the
+first, counting the steps without contact, and keeping the first step's contact forces.
+
+:class:`PythonSteps` does it with :mod:`butterfly_mj.mujoco.contact` on floats. :class:`NativeSteps`
+drives the C functions of ``_native.c`` (built with the package when a C compiler is there)
+through ctypes; they repeat the Python operation for operation, so an episode is bit-identical
+either way (a test checks it), about twice as fast. :func:`period_steps` picks the native path
+unless the extension is missing, was built against other MuJoCo headers than the MuJoCo
+loaded, or ``BUTTERFLY_MJ_NATIVE=0`` is set.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import importlib.util
+import os
+
+import mujoco
+import numpy as np
+
+from butterfly_mj.model.xp import SCALAR
+from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+
+__all__ = ["PythonSteps", "NativeSteps", "period_steps", "available"]
+
+MAX_TERMS = 64
+
+
+class _Setup(ctypes.Structure):
+    _fields_ = [
+        ("c0", ctypes.c_double),
+        ("nterms", ctypes.c_int),
+        ("k", ctypes.c_int * MAX_TERMS),
+        ("a", ctypes.c_double * MAX_TERMS),
+        ("b", ctypes.c_double * MAX_TERMS),
+        ("hinge_qpos", ctypes.c_int),
+        ("hinge_dof", ctypes.c_int),
+        ("ball_qpos", ctypes.c_int),
+        ("ball_dof", ctypes.c_int),
+        ("box_body", ctypes.c_int * 2),
+        ("nbox", ctypes.c_int),
+        ("npair", ctypes.c_int),
+        ("depth", ctypes.c_double),
+        ("radius", ctypes.c_double),
+        ("adaptive", ctypes.c_int),
+        ("g", ctypes.c_double),
+        ("d_high", ctypes.c_double),
+        ("d_low", ctypes.c_double),
+        ("safety", ctypes.c_double),
+        ("geom_front", ctypes.POINTER(ctypes.c_int)),
+        ("ball_geom", ctypes.c_int),
+    ]
+
+
+class _State(ctypes.Structure):
+    _fields_ = [
+        ("vartheta", ctypes.c_double),
+        ("tx", ctypes.c_double),
+        ("ty", ctypes.c_double),
+        ("posed_theta", ctypes.c_double),
+        ("without", ctypes.c_int),
+    ]
+
+
+@functools.lru_cache(maxsize=1)
+def _library():
+    """(the extension, MuJoCo's mj_step) or None."""
+    if os.environ.get("BUTTERFLY_MJ_NATIVE", "1").strip().lower() in ("0", "off", "no", "false"):
+        return None
+    spec = importlib.util.find_spec("butterfly_mj.mujoco._native")
+    if spec is None or spec.origin is None:
+        return None
+    lib = ctypes.CDLL(spec.origin)
+    if lib.butterfly_header_version() != mujoco.mj_version():
+        return None  # built against other MuJoCo headers: the struct layouts may differ
+    libmujoco = ctypes.CDLL(
+        os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+    )
+    p = ctypes.c_void_p
+    lib.butterfly_begin.restype = ctypes.c_double
+    lib.butterfly_begin.argtypes = [p, p, p, p]
+    lib.butterfly_steps.restype = ctypes.c_int
+    lib.butterfly_steps.argtypes = [p, p, p, p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p]
+    return lib, ctypes.cast(libmujoco.mj_step, p).value
+
+
+def available() -> bool:
+    """True when the native fast path can run."""
+    return _library() is not None
+
+
+class NativeSteps:
+    """The native physics steps of one simulation (see the module docstring)."""
+
+    def __init__(self, sim: ButterflyMujoco, lib, step_address: int) -> None:
+        self.sim, self._lib, self._step = sim, lib, step_address
+        rim = sim.rim
+        terms = rim._terms
+        if len(terms) > MAX_TERMS:
+            raise ValueError("rim: too many terms for the native path")
+        s = _Setup()
+        s.c0, s.nterms = rim.c0, len(terms)
+        for i, (k, a, b) in enumerate(terms):
+            s.k[i], s.a[i], s.b[i] = k, a, b
+        s.hinge_qpos, s.hinge_dof = sim.hinge_qpos, sim.hinge_dof
+        s.ball_qpos, s.ball_dof = sim.ball_qpos, sim.ball_dof
+        s.nbox = len(sim.box_bodies)
+        for i, body in enumerate(sim.box_bodies):
+            s.box_body[i] = body
+        s.npair, s.depth, s.radius = sim.model.npair, sim.box_depth, sim.radius
+        rule = sim._impedance_rule
+        s.adaptive = rule is not None
+        if rule is not None:
+            s.g, s.d_high, s.d_low, s.safety = rule
+        self._front = np.ascontiguousarray(sim._geom_front, dtype=np.int32)
+        s.geom_front = self._front.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+        s.ball_geom = sim.ball_geom
+        self._setup, self._state = s, _State()
+        self._force = np.zeros(5)
+        self._drops = ctypes.c_int(0)
+        self._args = (
+            ctypes.addressof(s),
+            sim.model._address,
+            sim.data._address,
+            ctypes.addressof(self._state),
+        )
+
+    def load(self) -> None:
+        """Take the simulation's contact state (after ``set_state``)."""
+        w, sim = self._state, self.sim
+        w.vartheta, (w.tx, w.ty), w.posed_theta = sim._vartheta, sim._tangent, sim._posed_theta
+        w.without = 0
+        self._drops.value = 0
+
+    def store(self) -> None:
+        """Give the simulation back its contact state (for its own read-outs)."""
+        w, sim = self._state, self.sim
+        sim._vartheta, sim._tangent, sim._posed_theta = w.vartheta, (w.tx, w.ty), w.posed_theta
+
+    def begin(self) -> float:
+        """Pose the boxes (and the impedance) for the current state; the slip speed [m/s]."""
+        return self._lib.butterfly_begin(*self._args)
+
+    def steps(self, n: int, step0: int, rule, forces: bool) -> tuple[int, int]:
+        """Run ``n`` physics steps from physics step ``step0`` under the end ``rule``
+        (:class:`~butterfly_mj.mujoco.termination.Termination`); (longest run without contact,
+        drops so far). With ``forces`` the first step's contact forces are in :attr:`force`."""
+        setup, model, data, state = self._args
+        force = self._force.ctypes.data if forces else None
+        longest = self._lib.butterfly_steps(
+            setup, model, data, state, self._step, n, step0, rule.settle_steps, force,
+            ctypes.addressof(self._drops),
+        )  # fmt: skip
+        return longest, self._drops.value
+
+    @property
+    def without(self) -> int:
+        return self._state.without
+
+    @property
+    def force(self) -> tuple[float, float, float, float, int]:
+        fn0, fn1, fs0, fs1, count = self._force.tolist()
+        return fn0, fn1, fs0, fs1, int(count)
+
+
+class PythonSteps:
+    """The physics steps of a control period in Python (the reference; see the module
+    docstring). Same interface as :class:`NativeSteps`."""
+
+    def __init__(self, sim: ButterflyMujoco) -> None:
+        self.sim = sim
+        self.without = 0
+        self.force: tuple[float, float, float, float, int] = (0.0, 0.0, 0.0, 0.0, 0)
+        self._drops = 0
+        q = sim.ball_qpos
+        self._spin = slice(q + 3, q + 7), slice(sim.ball_dof + 3, sim.ball_dof + 6)
+
+    def load(self) -> None:
+        self.without = self._drops = 0
+
+    def store(self) -> None:
+        pass  # the simulation's own attributes are the state
+
+    def begin(self) -> float:
+        sim = self.sim
+        th, dth, cx, cy, vx, vy = sim._plate_frame()
+        sim._pose_boxes(th, dth, cx, cy, vx, vy, True)
+        q, v = sim._qpos.tolist(), sim._qvel.tolist()
+        tx, ty = sim._tangent
+        spin = contact.ball_spin(*q[self._spin[0]], *v[self._spin[1]])
+        return contact.slip_speed(vx, vy, tx, ty, spin, dth, sim.radius)
+
+    def steps(self, n: int, step0: int, rule, forces: bool) -> tuple[int, int]:
+        sim = self.sim
+        m, d = sim.model, sim.data
+        floats, pose, plate_frame = sim._floats, sim._pose_boxes, contact.plate_frame
+        step, count = mujoco.mj_step, rule.count_without_contact
+        without, drops, longest = self.without, self._drops, 0
+        for sub in range(n):
+            if sub:
+                th, dth, px, py, vx, vy = floats()
+                pose(th, dth, *plate_frame(th, dth, px, py, vx, vy, SCALAR), False)
+            step(m, d)
+            if sub == 0 and forces:
+                self.force = sim.contact_forces_per_plate()
+            without = count(without, d.ncon, step0 + sub)
+            drops += without > 0
+            longest = max(longest, without)
+        self.without, self._drops = without, drops
+        return longest, drops
+
+
+def period_steps(sim: ButterflyMujoco, *, native: bool = True) -> PythonSteps | NativeSteps:
+    """The physics steps of ``sim``'s control periods: native when available (and asked)."""
+    lib = _library() if native else None
+    if lib is None or not sim.tangent_boxes or len(sim.rim._terms) > MAX_TERMS:
+        return PythonSteps(sim)
+    return NativeSteps(sim, *lib)

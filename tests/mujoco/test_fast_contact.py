@@ -1,0 +1,82 @@
+"""Contact at speed: the adaptive impedance, the static-penetration start, the native steps."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from butterfly_mj.mujoco import native
+from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.mujoco.settings import ContactSettings
+from controllers.synthesis import stabilize
+
+
+@pytest.fixture(scope="module")
+def surov_controller(surov):
+    return stabilize(surov, Q=np.diag([1.0, 1.0, 10.0])).controller
+
+
+def _surov_run(params, surov, controller, contact: ContactSettings, duration: float):
+    sim = ButterflyMujoco.from_params(params, contact=contact)
+    x0 = surov.state(np.array(surov.phi0))
+    return run_episode(sim, controller, x0, EpisodeConfig(duration=duration), period_s=surov.period)
+
+
+def test_adaptive_impedance_keeps_contact_on_the_fast_orbit(params, surov, surov_controller):
+    """On surov2015 (max phi' 2.26 rad/s) the flat face's soft-contact force floor d m a0 makes
+    the ball leave the faces for single steps near the lobes at solimp's fixed dmin 0.95; the
+    adaptive impedance removes every drop, and MuJoCo's F_n then follows the Lagrange multiplier
+    (an independent computation on the same states) to well within the 0.5 % m g bar."""
+    fixed = _surov_run(params, surov, surov_controller, ContactSettings(adaptive=False), 4.3)
+    adaptive = _surov_run(params, surov, surov_controller, ContactSettings(), 4.3)
+    assert fixed.contact_drops > 0  # the failure the adaptive rule is for
+    assert adaptive.contact_drops == 0
+    mg = params.m * params.g
+    err = (adaptive.Fn.sum(axis=1) - adaptive.Fn_analytic) / mg
+    assert np.sqrt(np.mean(err**2)) < 5e-3
+
+
+def test_the_ball_starts_at_its_static_penetration(params):
+    """set_state places the ball at the depth where the soft contact holds it: set at rest on
+    the top waist it stays where it was put (a ball set exactly touching sinks by the depth,
+    0.16 um), and in contact with both faces from the first step."""
+    sim = ButterflyMujoco.from_params(params, plates_locked=True)
+    depth = sim.static_penetration
+    assert 5e-8 < depth < 1e-6  # (1 - dmin) g / (k dmin^2) = 1.3e-7 for one frictionless face
+    sim.set_state([0.0, 0.0, 0.0, 0.0])
+    start = sim.ball_height()
+    moved = []
+    for _ in range(400):
+        sim.step(0.0)
+        assert sim.contact_forces()[2] == 2
+        moved.append(abs(sim.ball_height() - start))
+    assert max(moved) < 1e-3 * depth
+
+
+@pytest.mark.skipif(not native.available(), reason="the C extension was not built")
+def test_native_steps_are_bit_identical_to_python(sim_designed, designed, controller):
+    sim = sim_designed
+    x0 = designed.state(np.array(0.4))
+    config = EpisodeConfig(duration=1.0)
+    fast = run_episode(sim, controller, x0, config, period_s=designed.period, native=True)
+    slow = run_episode(sim, controller, x0, config, period_s=designed.period, native=False)
+    for name in fast.ARRAYS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert fast.contact_drops == slow.contact_drops
+
+
+@pytest.fixture(scope="module")
+def sim_designed(params):
+    return ButterflyMujoco.from_params(params)
+
+
+def test_contact_settings_reject_bad_values():
+    for bad in (
+        {"timestep": 0.0},
+        {"solimp": (0.99, 0.95, 0.001)},
+        {"impedance_floor": 0.99},
+        {"friction": -1.0},
+    ):
+        with pytest.raises(ValueError, match=next(iter(bad)).split("_")[0]):
+            dataclasses.replace(ContactSettings(), **bad)

@@ -1,0 +1,52 @@
+import json
+
+import numpy as np
+import pytest
+
+from butterfly_mj.cli import main
+from butterfly_mj.planning.design import ROBUST_BOX, box_corners, parse_box
+from butterfly_mj.planning.feasibility import FeasibilityBounds, orbit_verdict
+from butterfly_mj.planning.presets import orbit_from_preset
+from butterfly_mj.studies.closed_loop import simulate_closed_loop
+
+
+def test_plan_refuses_an_orbit_on_which_the_ball_would_leave(capsys, tmp_path):
+    """surov2015 on a ball 10 % larger: the multiplier F_n goes negative (-44.8 m g)."""
+    argv = ["plan", "--vhc", "surov2015", "--param", "R_b=0.018205"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "F_n falls to" in err and "leave the rim" in err
+    out = tmp_path / "plan.json"
+    assert main([*argv, "--allow-infeasible", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["feasible"] is False and data["Fn_min_N"] < 0
+    assert any("F_n" in r for r in data["infeasible_reasons"])
+
+
+def test_the_presets_are_feasible(params, designed, surov):
+    for orbit in (designed, surov):
+        assert orbit_verdict(orbit, FeasibilityBounds()) == []
+
+
+def test_analytic_loop_ends_where_the_ball_would_leave(params):
+    """A bilateral model would "converge" there; the unilateral reading stops at F_n < 0."""
+    big = params.replace(R_b=0.018205)
+    orbit = orbit_from_preset(big, "surov2015")
+    from controllers.synthesis import stabilize
+
+    ctrl = stabilize(orbit, gains="sampled").controller
+    summary, run, _ = simulate_closed_loop(big, orbit, ctrl, start="orbit", duration=5.0)
+    assert summary["lost_contact"] and not summary["converged"]
+    assert summary["terminated_reason"] == "lost_contact" and run.t[-1] < 5.0
+    assert np.min(run.Fn) < 0 <= run.Fn[0]
+
+
+def test_box_corners_and_parsing(params):
+    corners = box_corners(params, ROBUST_BOX)
+    assert len(corners) == 8 and params not in corners
+    assert {round(c.m / params.m, 6) for c in corners} == {0.9, 1.1}
+    assert len({(c.m, c.R_b, c.rim_delta2) for c in corners}) == 8
+    assert parse_box("m=0.1,R_b=0.02") == (("m", 0.1), ("R_b", 0.02))
+    for bad in ("m", "mass=0.1", "m=2", ""):
+        with pytest.raises(ValueError):
+            parse_box(bad)
