@@ -1,4 +1,4 @@
-"""MuJoCo step throughput of the validated model (one thread, dt = 1 ms, implicitfast)."""
+"""MuJoCo step throughput of the validated model on one thread, in contact."""
 
 from __future__ import annotations
 
@@ -7,14 +7,15 @@ from butterfly_mj.studies.validate_mujoco import step_rate
 
 
 def run() -> list[tuple[str, str]]:
-    rate = step_rate(RobotParams(), steps=50_000)
+    rate = step_rate(RobotParams(), steps=40_000)
     return [
         (
-            "bare mj_step, ball rolling on the tangent boxes (50k steps)",
-            f"{rate['steps_per_second']:,.0f} steps/s",
+            "bare mj_step, ball rolling in contact on locked plates (40k steps, timed per call)",
+            f"{1e6 / rate['steps_per_second']:.2f} µs/step ({rate['steps_per_second']:,.0f}"
+            " steps/s)",
         ),
         (
-            "mj_step + tangent-box update (Python) before every step",
-            f"{rate['steps_per_second_with_box_update']:,.0f} steps/s",
+            "mj_step + the public update_contact_geometry() before every step (Python)",
+            f"{1e6 / rate['steps_per_second_with_box_update']:.2f} µs/step",
         ),
     ]

@@ -47,8 +47,8 @@ def _declaration(
 
 def setting(default: Any, help: str, **declaration: Any) -> Any:
     """A dataclass field with its declaration: ``lo``, ``hi`` (``open_lo``: lo excluded),
-    ``kind`` (float, int, str, or a parser of text), ``choices``, ``flag`` (default ``--name``),
-    ``optional`` (None is admitted)."""
+    ``kind`` (float, int, bool (a switch), str, or a parser of text), ``choices``, ``flag``
+    (default ``--name``), ``optional`` (None is admitted)."""
     return dataclasses.field(
         default=default, metadata={"setting": _declaration(help, **declaration)}
     )
@@ -81,6 +81,10 @@ def _check_value(name: str, meta: dict, value: Any) -> Any:
             raise UserInputError(
                 f"{flag}: expected one of {', '.join(meta['choices'])}, got {value!r}"
             )
+        return value
+    if meta["kind"] is bool:
+        if not isinstance(value, bool):
+            raise UserInputError(f"{flag}: must be true or false, got {value!r}")
         return value
     if meta["kind"] not in (float, int):
         return value  # text, or what a custom parser made of it
@@ -119,6 +123,9 @@ def _parse(name: str, meta: dict):
 
 def _add(group: Any, name: str, meta: dict, default: Any) -> None:
     text = meta["help"]
+    if meta["kind"] is bool:  # a switch, off by default
+        group.add_argument(flag_of(name, meta), dest=name, action="store_true", help=text)
+        return
     if meta["choices"] is None and meta["kind"] in (float, int):
         text += f", {_range(meta)}"
     if default is not None and default is not False:

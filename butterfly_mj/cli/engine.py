@@ -198,7 +198,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
     g = p.add_argument_group("video")
     g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
-    add_options(g, VideoSettings, ["fps", "width", "height", "camera"])
+    add_options(g, VideoSettings, ["fps", "width", "height", "camera", "antialias"])
     g = p.add_argument_group("sensor")
     add_options(g, SensorSettings, ["sensor", "camera_rate", "camera_delay"])
     add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)

@@ -260,9 +260,9 @@ def scene_xml() -> str:
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
     <global offwidth="1280" offheight="960"/>
-    <!-- A 1024 shadow map draws the same picture as the default 4096 (0.02 % of the pixels
-         differ by more than 8 levels) in 40 % of the time. -->
-    <quality shadowsize="1024"/>
+    <!-- A 512 shadow map draws the picture of the default 4096 (0.06 % of the pixels differ
+         by more than 8 levels) in half the time; see butterfly_mj/mujoco/render.py. -->
+    <quality shadowsize="512"/>
   </visual>
 
   <worldbody>

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.mujoco.render import make_renderer
 
 __all__ = ["EpisodeVideo"]
 
@@ -69,6 +70,7 @@ class EpisodeVideo:
         width: int = 640,
         height: int = 480,
         camera: str = "vision",
+        antialias: bool = False,
         orbit_phi: Array | None = None,
         orbit_phidot: Array | None = None,
     ) -> None:
@@ -90,7 +92,7 @@ class EpisodeVideo:
         )
         if not self._writer.isOpened():
             raise UserInputError(f"--video {path}: OpenCV cannot write an mp4 file there")
-        self._renderer = mujoco.Renderer(model, height, width)
+        self._renderer = make_renderer(model, width, height, samples=4 if antialias else 0)
         self.frames = 0
         self._trail: list[list[tuple[int, int]]] = []
         self._inset = self._make_inset(orbit_phi, orbit_phidot)

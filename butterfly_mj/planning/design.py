@@ -18,6 +18,14 @@ whatever robot it is used with, so it should stay feasible when the robot differ
 nominal one. For each candidate the initial speed is raised from the nominal admissible one until
 the preset, planned on each corner of the parameter box (default m, R_b, rim_delta2 each +-10 %:
 :data:`ROBUST_BOX`), meets every bound; the candidate reports its worst-case margins.
+
+Measured (``design --robust``, 336 candidates, 90 s): over the default box no member of either
+family qualifies. The corners with R_b +10 % (a rolling radius 22 % larger) fling the ball off
+(min F_n down to -54 m g at max phi' 41 rad/s) or break condition 3.7, while the R_b -10 % corners
+need more speed to clear their separatrix; a faster start mends the one and worsens the other.
+Over a measurement-error box (m +-2 %, R_b +-0.5 %, rim_delta2 +-2 %) the slowest robust orbit is
+the ``designed-robust`` preset (worst case: F_n 0.89 m g, |F_s|/F_n 0.11, margin 0.25, max phi'
+1.90 rad/s; nominal max phi' 1.43 against the ``designed`` preset's 1.27).
 """
 
 from __future__ import annotations
@@ -142,7 +150,8 @@ def corner_labels(box: tuple[tuple[str, float], ...]) -> list[str]:
     """Names of :func:`box_corners`' corners, e.g. ``'m -10%, R_b +10%'``."""
     labels = [""]
     for name, rel in box:
-        labels = [f"{lab}{', ' if lab else ''}{name} {s}{rel:.0%}" for lab in labels for s in "-+"]
+        step = f"{100 * rel:g}%"
+        labels = [f"{lab}{', ' if lab else ''}{name} {s}{step}" for lab in labels for s in "-+"]
     return labels
 
 
@@ -201,21 +210,29 @@ def _robust_phidot0(params, vhc_of, phidot0: float, settings: DesignSettings) ->
         faults = [(lab, *_fault(c, settings)) for lab, c in zip(labels, checks, strict=True)]
         faults = [(lab, text, fixable) for lab, text, fixable in faults if text]
         if not faults:
-            return v0, 0, {
-                "Fn_min_over_mg": min(c["Fn_min_over_mg"] for c in checks),
-                "friction_ratio_max": max(c["friction_ratio_max"] for c in checks),
-                "separatrix_margin": min(c["separatrix_margin"] for c in checks),
-                "phidot_min": min(c["phidot_min"] for c in checks),
-                "phidot_max": max(c["phidot_max"] for c in checks),
-            }
+            return (
+                v0,
+                0,
+                {
+                    "Fn_min_over_mg": min(c["Fn_min_over_mg"] for c in checks),
+                    "friction_ratio_max": max(c["friction_ratio_max"] for c in checks),
+                    "separatrix_margin": min(c["separatrix_margin"] for c in checks),
+                    "phidot_min": min(c["phidot_min"] for c in checks),
+                    "phidot_max": max(c["phidot_max"] for c in checks),
+                },
+            )
         if len(faults) < closest[0]:
             closest = (len(faults), v0, [f"{lab}: {text}" for lab, text, _ in faults])
         if not all(fixable for _, _, fixable in faults):
             break
     n, v0, texts = closest
-    return float("nan"), n, (
-        f"no phidot0 from {phidot0:.3g} rad/s up fits every corner; closest, {n} of"
-        f" {len(corners)} failing at {v0:.3g}: " + "; ".join(texts[:3])
+    return (
+        float("nan"),
+        n,
+        (
+            f"no phidot0 from {phidot0:.3g} rad/s up fits every corner; closest, {n} of"
+            f" {len(corners)} failing at {v0:.3g}: " + "; ".join(texts[:3])
+        ),
     )
 
 

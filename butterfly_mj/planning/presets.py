@@ -1,8 +1,9 @@
 """Named orbits: a VHC of a family and the initial condition of its periodic motion.
 
 :data:`PRESETS`: ``report`` (a = 0.585, b = 0.105, phi0 = 0, phidot0 = 1.9; infeasible with the
-physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975) and ``designed`` (the result
-of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`).
+physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975), ``designed`` (the result
+of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`) and ``designed-robust`` (of
+``design --robust`` over a measurement-error box).
 
 >>> from butterfly_mj.model.params import RobotParams
 >>> orbit = orbit_from_preset(RobotParams(), "surov2015")
@@ -67,6 +68,19 @@ PRESETS: dict[str, Preset] = {
         0.0,
         0.50002,
         "butterfly-mj design: the slowest rotation meeting the default margins",
+    ),
+    # `butterfly-mj design --robust --box m=0.02,R_b=0.005,rim_delta2=0.02`: the slowest orbit
+    # that meets the default bounds planned on every corner of a measurement-error box (scale
+    # 2 %, caliper 0.08 mm on the ball, 2 % on the waist depth). No orbit of either family meets
+    # them over the default +-10 % box (design.py's module docstring).
+    "designed-robust": Preset(
+        "designed-robust",
+        "surov2015",
+        -0.0076947,
+        0.0,
+        0.0,
+        0.50002,
+        "butterfly-mj design --robust over m +-2 %, R_b +-0.5 %, rim_delta2 +-2 %",
     ),
 }
 

@@ -50,7 +50,7 @@ def design_report(
     best, table = design_orbit(params, settings, progress=progress, refine=refine)
     print(format_table(([best] if best else []) + table[:top], params.m * params.g))
     if best is None:
-        box = ", ".join(f"{name} +-{rel:.0%}" for name, rel in settings.robust_box)
+        box = ", ".join(f"{name} +-{100 * rel:g}%" for name, rel in settings.robust_box)
         print(f"design --robust: no candidate is feasible on every corner of the box {box};"
               f" closest: {table[0].family} a = {table[0].a:.4g}: {table[0].reason}",
               file=sys.stderr)  # fmt: skip

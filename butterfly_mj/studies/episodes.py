@@ -58,6 +58,9 @@ class VideoSettings:
     width: int = setting(640, "video width [px]", lo=16, hi=1280, kind=int)
     height: int = setting(480, "video height [px]", lo=16, hi=960, kind=int)
     camera: str = setting("vision", "scene camera", choices=("vision", "oblique"))
+    antialias: bool = setting(
+        False, "4x multisampling: smoother edges, twice the rendering time", kind=bool
+    )
 
     def __post_init__(self) -> None:
         check(self)
@@ -133,6 +136,7 @@ def run_mujoco_episode(
             width=video.width,
             height=video.height,
             camera=video.camera,
+            antialias=video.antialias,
             orbit_phi=phi,
             orbit_phidot=orbit.phidot(phi),
         ) as writer:

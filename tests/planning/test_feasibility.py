@@ -50,3 +50,18 @@ def test_box_corners_and_parsing(params):
     for bad in ("m", "mass=0.1", "m=2", ""):
         with pytest.raises(ValueError):
             parse_box(bad)
+
+
+def test_designed_robust_meets_the_bounds_on_every_corner_of_its_box(params):
+    """The preset planned (as `plan --vhc designed-robust --param ...` plans it) on each corner
+    of m +-2 %, R_b +-0.5 %, rim_delta2 +-2 %: F_n >= 0.5 m g, |F_s|/F_n <= 0.3 and the
+    separatrix margin >= 0.25 (to the search's rounding) everywhere."""
+    from butterfly_mj.planning.feasibility import orbit_feasibility
+
+    box = parse_box("m=0.02,R_b=0.005,rim_delta2=0.02")
+    for corner in box_corners(params, box):
+        orbit = orbit_from_preset(corner, "designed-robust")
+        feas = orbit_feasibility(orbit, n=1001)
+        assert feas["Fn_min_N"] >= 0.5 * corner.m * corner.g
+        assert feas["friction_ratio_max"] <= 0.3
+        assert orbit.separatrix_margin >= 0.25 - 1e-3
