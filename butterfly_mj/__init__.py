@@ -8,6 +8,11 @@ Subpackages, from the ground up (each imports only those above it in this list):
 * :mod:`butterfly_mj.mujoco` - the MJCF model, the contact core, episodes and sweeps, camera;
 * :mod:`butterfly_mj.studies` - verification, validation, cross-validation, regions of attraction;
 * :mod:`butterfly_mj.cli` - the ``butterfly-mj`` command (the only importer of :mod:`controllers`).
+
+The public API, one call each with the command line's defaults (:mod:`butterfly_mj.api`):
+:func:`robot`, :func:`plan`, :func:`episode`, :func:`contact_forces`, :func:`mujoco_model`;
+gains from :func:`controllers.stabilize`. They are loaded on first use, so that importing a
+submodule does not import them all.
 """
 
 import os as _os
@@ -18,3 +23,13 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = "egl"
 
 __version__ = "0.2.0"
+
+__all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model", "__version__"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from butterfly_mj import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'butterfly_mj' has no attribute {name!r}")

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from butterfly_mj.errors import UserInputError
+
 __all__ = [
     "Report",
     "atomic_path",
@@ -29,7 +31,53 @@ __all__ = [
     "save_npz",
     "to_jsonable",
     "Outputs",
+    "check_output_file",
+    "check_output_dir",
+    "check_log_stem",
 ]
+
+
+def _writable_folder(folder: Path, what: str) -> None:
+    folder = folder if str(folder) else Path(".")
+    if not folder.is_dir():
+        raise UserInputError(f"{what}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UserInputError(f"{what}: the folder {folder} is not writable")
+
+
+def check_output_file(path: str | Path, suffixes: tuple[str, ...]) -> Path:
+    """``path`` if a file with one of ``suffixes`` can be written there (checked before any work:
+    the folder exists and is writable, the path is not a folder); else :class:`UserInputError`."""
+    path = Path(path)
+    if path.suffix.lower() not in suffixes:
+        raise UserInputError(f"{path}: expected a name ending in {', '.join(suffixes)}")
+    if path.is_dir():
+        raise UserInputError(f"{path}: is a folder, expected a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UserInputError(f"{path}: exists and is not writable")
+    _writable_folder(path.parent, str(path))
+    return path
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """``path`` if figures can be written into it (made at the end if missing)."""
+    path = Path(path)
+    if path.suffix.lower() in (".png", ".pdf", ".svg", ".json"):
+        raise UserInputError(f"{path}: takes a folder (figures are named inside)")
+    if path.exists() and not path.is_dir():
+        raise UserInputError(f"{path}: is a file, expected a folder")
+    _writable_folder(path if path.exists() else path.parent, str(path))
+    return path
+
+
+def check_log_stem(path: str | Path) -> Path:
+    """The stem of a log (``STEM.npz`` and ``STEM.meta.json``; a given ``.npz`` is dropped)."""
+    path = Path(path)
+    path = path.with_suffix("") if path.suffix == ".npz" else path
+    if path.is_dir():
+        raise UserInputError(f"{path}: is a folder, expected a file stem")
+    _writable_folder(path.parent, str(path))
+    return path
 
 
 def _temporary_beside(path: Path, suffix: str) -> Path:

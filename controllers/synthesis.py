@@ -167,7 +167,7 @@ def stabilize(
     n_time: int = 4000,
     torque_limit: float | None = None,
     lyapunov_segments: int = 200,
-    gains: str = "continuous",
+    gains: str = "sampled",
     hold: float = 1e-3,
 ) -> Stabilization:
     """Periodic gains for the orbit's transverse linearisation, verified by Floquet analysis.
@@ -186,12 +186,13 @@ def stabilize(
         Samples of A(t), B(t) over the period.
     torque_limit : float, optional
         Saturation of the returned controller [N m].
-    gains : {"continuous", "sampled"}
-        ``sampled`` designs for a digital loop that holds the torque for ``hold`` seconds: with
-        the reference solver, the gains solve the periodic discrete Riccati equation of the exact
-        zero-order-hold discretisation (:mod:`controllers.riccati_sampled`), and the controller
-        evaluates its law half a hold period ahead (``TransverseLQR.hold_period``); the check is
-        the sampled loop's multipliers. ``continuous`` gains are checked in continuous time.
+    gains : {"sampled", "continuous"}
+        ``sampled`` (the default, as on the command line) designs for a digital loop that holds
+        the torque for ``hold`` seconds: with the reference solver, the gains solve the periodic
+        discrete Riccati equation of the exact zero-order-hold discretisation
+        (:mod:`controllers.riccati_sampled`), and the controller evaluates its law half a hold
+        period ahead (``TransverseLQR.hold_period``); the check is the sampled loop's
+        multipliers. ``continuous`` gains are checked in continuous time.
     hold : float
         The hold (control) period [s] of ``sampled`` gains.
     """

@@ -22,7 +22,8 @@ ALLOWED = {
     "controllers": {"model", "planning"},
     "studies": {"model", "planning", "mujoco"},
     "cli": {"model", "planning", "mujoco", "studies", "controllers", "face"},
-    "face": {"model", "planning", "mujoco", "studies"},
+    "face": {"model", "planning", "mujoco", "studies", "api"},
+    "api": {"model", "planning", "mujoco", "studies"},
 }
 
 
@@ -99,3 +100,15 @@ def test_no_library_module_selects_a_matplotlib_backend():
         if not name.startswith("butterfly_mj.cli") and "matplotlib.use(" in path.read_text()
     ]
     assert offenders == []
+
+
+def test_the_cli_stays_thin():
+    """The command line turns arguments into settings and calls the library: no function of it
+    is longer than 80 lines (policy belongs in the library, where it is tested and reusable)."""
+    long = []
+    for path in sorted((ROOT / "butterfly_mj" / "cli").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                if node.end_lineno - node.lineno + 1 > 80:
+                    long.append(f"{path.name}:{node.name}")
+    assert long == []

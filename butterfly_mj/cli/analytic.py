@@ -4,14 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from butterfly_mj.cli.options import (
-    add_outputs,
-    add_vhc,
-    command,
-    deliver,
-    orbit_spec,
-    params_from,
-)
+from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, orbit_spec, params_from
 from butterfly_mj.fields import add_option, add_options, from_args
 
 __all__ = ["register", "add_control", "synthesize_from"]
@@ -74,16 +67,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     from butterfly_mj.planning.design import DesignSettings, parse_box
     from butterfly_mj.planning.report import design_report
 
-    box = parse_box(args.box) if args.robust else ()
-    settings = from_args(DesignSettings, args, robust_box=box)
-    report = design_report(
-        params_from(args),
-        settings,
-        top=args.top,
-        progress=not args.no_progress,
-        refine=not args.no_refine,
-    )
-    return deliver(args, report, quiet=True)
+    box = parse_box(args.box)  # checked even without --robust: a typo is refused before the search
+    settings = from_args(DesignSettings, args, robust_box=box if args.robust else (),
+                         families=args.families)  # fmt: skip
+    kw = dict(top=args.top, progress=not args.no_progress, refine=not args.no_refine)
+    return deliver(args, design_report(params_from(args), settings, **kw), quiet=True)
 
 
 def cmd_stabilize(args: argparse.Namespace) -> int:
@@ -140,12 +128,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     for name, func in (("stabilize", cmd_stabilize), ("simulate", cmd_simulate)):
         p = command(sub, name, func)
         if name == "simulate":
-            p.add_argument(
-                "--model",
-                choices=["analytic"],
-                default="analytic",
-                help="which model (MuJoCo episodes: `butterfly-mj episode`)",
-            )
+            models = dict(choices=["analytic"], default="analytic")
+            p.add_argument("--model", help="MuJoCo episodes: `butterfly-mj episode`", **models)
             p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
             add_option(p, "--duration", 10.0, "simulated time [s]", lo=0.1, hi=600)
             add_option(p, "--tol", 1e-3, "converged below this |x_perp|", lo=0, hi=10, open_lo=True)

@@ -105,16 +105,10 @@ def cmd_episode(args: argparse.Namespace) -> int:
             video = from_args(VideoSettings, args, path=out.reserve(args.video))
         with _bar(args, config.duration * config.control_rate, "episode") as bar:
             report = episode_report(
-                params,
-                orbit,
-                ctrl,
-                config,
-                start=args.start,
-                sensor=sensor,
-                video=video if args.video else None,
-                progress=bar.update,
+                params, orbit, ctrl, config, start=args.start, sensor=sensor,
+                video=video if args.video else None, progress=bar.update,
                 metadata={"gains_source": ctrl.source},
-            )
+            )  # fmt: skip
         report.summary.update({"video": str(args.video)} if args.video else {})
         return deliver(args, report, out=out)
 
@@ -160,14 +154,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from butterfly_mj.cli import build_parser
 
     print("demo: a 20 s closed-loop MuJoCo episode on the designed orbit with an offscreen video")
-    args.out.mkdir(parents=True, exist_ok=True)
+    made = not args.out.exists()
+    args.out.mkdir(parents=True, exist_ok=True)  # the episode's --video needs the folder
     argv = ["episode", "--duration", "20", "--robot", args.robot,
             "--video", str(args.out / "demo.mp4"),
             "--json", str(args.json or args.out / "demo.json"),
             "--log", str(args.out / "demo_log")]  # fmt: skip
     argv += ["--params", args.params] if args.params else []
     argv += [item for p in args.param for item in ("--param", p)]
-    return cmd_episode(build_parser().parse_args(argv))
+    try:
+        return cmd_episode(build_parser().parse_args(argv))
+    finally:
+        if made and not any(args.out.iterdir()):
+            args.out.rmdir()  # a failed demo leaves no trace
 
 
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:

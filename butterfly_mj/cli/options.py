@@ -9,11 +9,12 @@ any work starts: the folder must exist and be writable, and a file must not be a
 from __future__ import annotations
 
 import argparse
-import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from butterfly_mj.io import Outputs, Report
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import Outputs, Report, check_log_stem, check_output_dir, check_output_file
 
 __all__ = [
     "size", "out_file", "out_dir", "log_stem", "command", "add_outputs",
@@ -32,55 +33,26 @@ def size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _writable_folder(folder: Path, what: str) -> None:
-    folder = folder if str(folder) else Path(".")
-    if not folder.is_dir():
-        raise argparse.ArgumentTypeError(f"{what}: the folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"{what}: the folder {folder} is not writable")
+def _argtype(check: Callable[..., Path], *rule: Any, name: str = "path") -> Callable[[str], Path]:
+    """An argparse type from an :mod:`butterfly_mj.io` output check (refused at parse time)."""
+
+    def convert(text: str) -> Path:
+        try:
+            return check(text, *rule)
+        except UserInputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = name
+    return convert
 
 
 def out_file(*suffixes: str) -> Callable[[str], Path]:
     """An argparse type for an output file with one of ``suffixes``."""
-
-    def convert(text: str) -> Path:
-        path = Path(text)
-        if path.suffix.lower() not in suffixes:
-            raise argparse.ArgumentTypeError(
-                f"{text}: expected a name ending in {', '.join(suffixes)}"
-            )
-        if path.is_dir():
-            raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file name")
-        if path.exists() and not os.access(path, os.W_OK):
-            raise argparse.ArgumentTypeError(f"{text}: exists and is not writable")
-        _writable_folder(path.parent, text)
-        return path
-
-    convert.__name__ = "file"
-    return convert
+    return _argtype(check_output_file, suffixes, name="file")
 
 
-def out_dir(text: str) -> Path:
-    """An argparse type for an output folder (created at the end if missing)."""
-    path = Path(text)
-    if path.suffix.lower() in (".png", ".pdf", ".svg", ".json"):
-        raise argparse.ArgumentTypeError(
-            f"{text}: --plot takes a folder (figures are named inside)"
-        )
-    if path.exists() and not path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a file, expected a folder")
-    _writable_folder(path if path.exists() else path.parent, text)
-    return path
-
-
-def log_stem(text: str) -> Path:
-    """An argparse type for a log stem: ``STEM.npz`` and ``STEM.meta.json`` are written."""
-    path = Path(text)
-    path = path.with_suffix("") if path.suffix == ".npz" else path
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a folder, expected a file stem")
-    _writable_folder(path.parent, text)
-    return path
+out_dir = _argtype(check_output_dir, name="folder")
+log_stem = _argtype(check_log_stem, name="stem")
 
 
 def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argparse.ArgumentParser:
@@ -114,12 +86,23 @@ def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argpa
 
 
 def params_from(args: argparse.Namespace):
+    """--robot, then --params FILE, then each --param (errors name the flag)."""
     from butterfly_mj.model.params import load_params, parse_param_overrides
     from butterfly_mj.model.robots import robot_params
 
-    return load_params(
-        args.params, parse_param_overrides(args.param), base=robot_params(args.robot)
-    )
+    def flagged(exc: UserInputError) -> UserInputError:
+        text = str(exc)
+        return UserInputError(text if text.startswith("--param") else f"--param {text}")
+
+    try:
+        overrides = parse_param_overrides(args.param)
+    except UserInputError as exc:
+        raise flagged(exc) from None
+    params = load_params(args.params, base=robot_params(args.robot))
+    try:
+        return params.replace(**overrides)
+    except UserInputError as exc:
+        raise flagged(exc) from None
 
 
 def add_outputs(p: argparse.ArgumentParser, *, plot: bool = True, log: str | None = None) -> None:

@@ -19,9 +19,10 @@ Modelling choices (measured alternatives in the generated README):
 * The ball's inertia is set explicitly to the report's J_b (a hollow shell); MuJoCo's default
   sphere would be solid.
 * Contacts are explicit pairs with condim 3 (4 or 6 lock the rolling, since the normals tilt out of
-  the plane), elliptic cones, friction 1, solref 0.002 1, solimp 0.95 0.99 0.001 (see the
-  generated README for why not the stiffer 0.99 0.999 0.0005);
-  implicitfast integration at dt = 1 ms.
+  the plane), elliptic cones, friction 1, solref 0.0005 1, solimp 0.95 0.99 0.001 with the dmin
+  adapted per control period (:func:`butterfly_mj.mujoco.contact.impedance`); semi-implicit Euler
+  at dt = 0.25 ms (:class:`butterfly_mj.mujoco.settings.ContactSettings`; the generated README
+  gives the measurements behind each choice).
 * World y is up (gravity -y) and the hinge axis is +z, toward the camera, as in the analytic model.
 """
 

@@ -38,13 +38,13 @@ class ContactSettings:
     """
 
     timestep: float = 0.00025
-    integrator: str = "implicitfast"
+    integrator: str = "Euler"
     solref: tuple[float, float] = (0.0005, 1.0)
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     friction: float = 1.0
     adaptive: bool = True
-    impedance_safety: float = 2.0
-    impedance_floor: float = 0.5
+    impedance_safety: float = 1.5
+    impedance_floor: float = 0.2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))

@@ -5,7 +5,7 @@
        effective_radius=0.01084677371 -->
   <compiler angle="radian" meshdir="assets" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.00025" gravity="0 -9.81 0"
-          integrator="implicitfast" cone="elliptic"/>
+          integrator="Euler" cone="elliptic"/>
 
   <default>
     <default class="rim_piece">
@@ -54,7 +54,7 @@
 
   <custom>
     <!-- read by butterfly_mj.mujoco.contact.impedance: adaptive (0/1), safety, floor -->
-    <numeric name="butterfly_impedance" data="1 2 0.5"/>
+    <numeric name="butterfly_impedance" data="1 1.5 0.2"/>
   </custom>
 
   <equality>

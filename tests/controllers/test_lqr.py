@@ -14,7 +14,9 @@ from controllers.transverse import TransverseModel
 
 @pytest.fixture(scope="module")
 def designed_pair(designed):
-    return designed, stabilize(designed)
+    """Continuous-time gains: the identities below are those of the continuous law (the
+    sampled-data law evaluates it half a hold period ahead)."""
+    return designed, stabilize(designed, gains="continuous")
 
 
 def test_controller_equals_feedback_linearisation_with_gains(designed_pair):

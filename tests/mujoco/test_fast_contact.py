@@ -9,6 +9,7 @@ from butterfly_mj.mujoco import native
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.settings import ContactSettings
+from butterfly_mj.planning.presets import orbit_from_preset
 from controllers.synthesis import stabilize
 
 
@@ -80,3 +81,19 @@ def test_contact_settings_reject_bad_values():
     ):
         with pytest.raises(ValueError, match=next(iter(bad)).split("_")[0]):
             dataclasses.replace(ContactSettings(), **bad)
+
+
+def test_an_orbit_past_4_rad_s_keeps_contact(params):
+    """surov2015 on a rim with rim_delta2 +10 % reaches phi' 4.1 rad/s with F_n down to 0.46 m g:
+    the impedance floor 0.2 follows it without a drop; the former floor 0.5 (safety 2) could not
+    go soft enough there and dropped contact."""
+    fast = params.replace(rim_delta2=params.rim_delta2 * 1.1)
+    orbit = orbit_from_preset(fast, "surov2015")
+    assert orbit.phidot_max > 4.0
+    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0])).controller
+    drops = {}
+    for floor, safety in ((0.2, 1.5), (0.5, 2.0)):
+        contact = ContactSettings(impedance_floor=floor, impedance_safety=safety)
+        log = _surov_run(fast, orbit, ctrl, contact, 2 * orbit.period)
+        drops[floor] = log.contact_drops
+    assert drops[0.2] == 0 and drops[0.5] > 0

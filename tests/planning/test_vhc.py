@@ -48,7 +48,7 @@ def test_callable_vhc_and_presets():
     vhc = CallableVHC(lambda p: (p, np.ones_like(p), np.zeros_like(p)))
     th, d1, d2 = vhc.evaluate(PHI)
     assert np.all(d1 == 1) and np.all(d2 == 0)
-    assert set(PRESETS) == {"report", "surov2015", "designed"}
+    assert set(PRESETS) == {"report", "surov2015", "designed", "designed-robust"}
     assert (PRESETS["report"].a, PRESETS["report"].b, PRESETS["report"].phidot0) == (
         0.585,
         0.105,

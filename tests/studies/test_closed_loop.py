@@ -10,22 +10,9 @@ def test_analytic_closed_loop(tmp_path, start):
     """Report ch. 5: on the orbit the transverse coordinates stay small with F_n > 0; from rest
     (q = 0) the controlled robot converges to the orbit."""
     out = tmp_path / "sim.json"
-    assert (
-        main(
-            [
-                "simulate",
-                "--model",
-                "analytic",
-                "--start",
-                start,
-                "--duration",
-                "10",
-                "--json",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    duration = "4" if start == "orbit" else "10"  # from rest it takes about 6 s to converge
+    argv = ["simulate", "--model", "analytic", "--start", start, "--duration", duration]
+    assert main([*argv, "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["converged"] and not data["lost_contact"] and data["Fn_min_N"] > 0
     if start == "orbit":

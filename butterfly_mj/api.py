@@ -1,0 +1,134 @@
+"""The package in a few calls, with the command line's defaults.
+
+Parameters, an orbit, a MuJoCo episode and its forces; the gains come from
+:func:`controllers.stabilize` (the controllers package stands beside this one). Each call is what
+the command of the same purpose does, with the same defaults:
+
+================================  ==========================================
+``robot("report")``               ``--robot report`` (Table 2.1), ``--params``, ``--param``
+``plan(params, "designed")``      ``butterfly-mj plan --vhc designed``
+``controllers.stabilize(orbit)``  ``butterfly-mj stabilize`` (Q = I, sampled-data gains)
+``episode(params, orbit, ctrl)``  ``butterfly-mj episode`` (20 s from the orbit, 1 kHz)
+``contact_forces(log)``           the forces an episode logged, beside the multipliers
+``mujoco_model(params)``          the compiled model (``butterfly-mj mjcf`` writes its folder)
+================================  ==========================================
+
+Example (``butterfly-mj episode`` weights z ten times more than the report's Q = I; both are
+stabilising, see :data:`controllers.EPISODE_Q`):
+
+>>> import numpy as np
+>>> import butterfly_mj as bmj
+>>> import controllers
+>>> params = bmj.robot("report")
+>>> orbit = bmj.plan(params, "designed")
+>>> round(orbit.period, 2)
+8.28
+>>> gains = controllers.stabilize(orbit, Q=controllers.EPISODE_Q)
+>>> summary, log = bmj.episode(params, orbit, gains.controller, duration=2.0)
+>>> summary["verdict"], summary["contact_drops"]
+('attracted', 0)
+>>> forces = bmj.contact_forces(log)
+>>> bool(np.all(forces["Fn"] > 0))
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.io import Outputs, check_output_file
+from butterfly_mj.model.params import RobotParams, load_params
+from butterfly_mj.model.robots import robot_params
+from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.mujoco.log import EpisodeLog
+from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.planning.presets import OrbitSpec
+from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, run_mujoco_episode
+
+__all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model"]
+
+
+def robot(
+    name: str = "report", *, params_file: str | Path | None = None, **overrides: float
+) -> RobotParams:
+    """A robot's parameters: the preset ``name`` (``report`` or ``ntnu``), then a TOML file,
+    then single overrides (``m=0.004``, ``rim_delta2=0.0445``), as ``--robot``, ``--params`` and
+    ``--param`` apply them."""
+    return load_params(params_file, overrides, base=robot_params(name))
+
+
+def plan(params: RobotParams, vhc: str = "designed", **orbit: float) -> PeriodicOrbit:
+    """The periodic orbit of a preset (``designed``, ``designed-robust``, ``surov2015``,
+    ``report``, or ``family`` with ``a``, ``b``, ``phidot0``) on ``params``; ``orbit`` overrides
+    ``a``, ``b``, ``phi0``, ``phidot0``. Refuses (:class:`UserInputError`) a VHC or speed that
+    gives no rotation."""
+    return OrbitSpec(vhc, **orbit).plan(params)
+
+
+def episode(
+    params: RobotParams,
+    orbit: PeriodicOrbit,
+    controller: Callable[[NDArray[np.float64]], float],
+    *,
+    start: str = "orbit",
+    duration: float = 20.0,
+    video: str | Path | None = None,
+    sensor: str = "state",
+    **config: Any,
+) -> tuple[dict[str, Any], EpisodeLog]:
+    """One closed-loop MuJoCo episode; returns (summary, log) as ``butterfly-mj episode`` prints
+    and logs them.
+
+    Parameters
+    ----------
+    controller : callable
+        ``controller(state) -> torque`` [N m], e.g. ``controllers.stabilize(orbit).controller``.
+    start : {"orbit", "rest"}
+    duration : float
+        Simulated time [s].
+    video : path, optional
+        Render an mp4 there (written whole at the end, or not at all).
+    sensor : {"state", "camera"}
+    config
+        Further :class:`~butterfly_mj.mujoco.episode.EpisodeConfig` fields (``control_rate``,
+        ``log_every``, ``seed``, ...).
+    """
+    settings = EpisodeConfig(duration=duration, **config)
+    sensors = SensorSettings(sensor=sensor)
+    if video is None:
+        return run_mujoco_episode(params, orbit, controller, settings, start=start, sensor=sensors)
+    with Outputs() as out:
+        target = out.reserve(check_output_file(video, (".mp4",)))
+        result = run_mujoco_episode(
+            params, orbit, controller, settings, start=start, sensor=sensors,
+            video=VideoSettings(path=target),
+        )  # fmt: skip
+        out.commit()
+    return result
+
+
+def contact_forces(log: EpisodeLog) -> dict[str, NDArray[np.float64]]:
+    """What an episode measured of the contact, per logged step: ``t`` [s]; MuJoCo's normal and
+    tangential force on the ball, both plates together, ``Fn`` and ``Fs`` [N]; the constrained
+    model's multipliers on the same states and torques, ``Fn_multiplier`` and ``Fs_multiplier``
+    [N] (an independent computation: F_n > 0 means the ball presses on the rims)."""
+    return {
+        "t": log.t,
+        "Fn": log.Fn.sum(axis=1),
+        "Fs": log.Fs.sum(axis=1),
+        "Fn_multiplier": log.Fn_analytic,
+        "Fs_multiplier": log.Fs_analytic,
+    }
+
+
+def mujoco_model(params: RobotParams, **variant: Any) -> ButterflyMujoco:
+    """The MuJoCo simulation of ``params`` (the packaged model for the default robot, else a
+    generated and cached variant); ``variant``: ``plates_locked``, ``torque_limit``,
+    ``contact`` (:class:`~butterfly_mj.mujoco.settings.ContactSettings`)."""
+    return ButterflyMujoco.from_params(params, **variant)

@@ -1,0 +1,151 @@
+"""Bad input on every command: exit 2, one line on stderr naming the flag, no file written.
+
+The table crosses the classes of mistakes a campaign of bad inputs found (output paths, parameter
+files, parameter overrides, numbers out of range, options that do not apply) with the commands
+that take them. Every case must be refused before any work starts, so the whole table runs in
+seconds.
+"""
+
+import os
+
+import pytest
+
+from butterfly_mj.cli import main
+
+#: How each command is called (its required arguments); outputs go below the working folder.
+COMMANDS = {
+    "verify": ["verify", "fixed-ball"],
+    "plan": ["plan"],
+    "design": ["design"],
+    "stabilize": ["stabilize"],
+    "simulate": ["simulate"],
+    "mjcf": ["mjcf", "--out", "model_out"],
+    "validate-mujoco": ["validate-mujoco"],
+    "episode": ["episode"],
+    "crossval": ["crossval"],
+    "roa": ["roa"],
+    "demo": ["demo", "--out", "demo_out"],
+}
+WITH_PLOT = {"verify", "plan", "stabilize", "simulate", "validate-mujoco", "crossval", "roa"}
+WITH_LOG = {"episode", "roa"}
+WITH_VHC = {"plan", "stabilize", "simulate", "episode", "crossval", "roa"}
+WITH_CONTROL = {"stabilize", "simulate", "episode", "crossval", "roa"}
+TIMED = {"verify", "simulate", "episode", "roa"}
+ENGINE = {"episode", "crossval", "roa"}
+
+#: (class, the arguments, the flag the message must name) for every command.
+EVERY_COMMAND = [
+    ("json suffix", ["--json", "summary.txt"], "--json"),
+    ("json is a folder", ["--json", "a_folder"], "--json"),
+    ("json folder missing", ["--json", "missing/summary.json"], "--json"),
+    ("params is a folder", ["--params", "a_folder"], "--params"),
+    ("params not UTF-8", ["--params", "binary.toml"], "--params"),
+    ("params not TOML", ["--params", "broken.toml"], "--params"),
+    ("params missing", ["--params", "nowhere.toml"], "--params"),
+    ("param unknown name", ["--param", "mass=0.003"], "--param"),
+    ("param not a number", ["--param", "m=heavy"], "--param"),
+    ("param out of range", ["--param", "m=-1"], "--param"),
+    ("param malformed", ["--param", "m"], "--param"),
+    ("robot unknown", ["--robot", "lab9"], "--robot"),
+    ("cache is a file", ["--cache", "a_file"], "--cache"),
+]
+SOME_COMMANDS = [
+    (WITH_PLOT, "plot is a file name", ["--plot", "figure.png"], "--plot"),
+    (WITH_PLOT, "plot is an existing file", ["--plot", "a_file"], "--plot"),
+    (WITH_LOG, "log is a folder", ["--log", "a_folder"], "--log"),
+    (WITH_VHC, "vhc unknown", ["--vhc", "circle"], "--vhc"),
+    (WITH_VHC, "b for surov2015", ["--vhc", "surov2015", "--b", "0.1"], "--b"),
+    (WITH_VHC, "phidot0 zero", ["--phidot0", "0"], "--phidot0"),
+    (WITH_VHC, "phidot0 not finite", ["--phidot0", "nan"], "--phidot0"),
+    (WITH_CONTROL, "Q not positive", ["--Q", "1,0,1"], "--Q"),
+    (WITH_CONTROL, "Q malformed", ["--Q", "1,1"], "--Q"),
+    (WITH_CONTROL, "gamma zero", ["--gamma", "0"], "--gamma"),
+    (WITH_CONTROL, "solver unknown", ["--solver", "magic"], "--solver"),
+    (WITH_CONTROL, "fourier too large", ["--fourier", "100000"], "--fourier"),
+    (WITH_CONTROL, "gains unknown", ["--gains", "discrete"], "--gains"),
+    (WITH_CONTROL, "torque limit negative", ["--torque-limit", "-1"], "--torque-limit"),
+    (TIMED, "duration huge", ["--duration", "1e9"], "--duration"),
+    (TIMED, "duration negative", ["--duration", "-1"], "--duration"),
+    (ENGINE, "control rate zero", ["--control-rate", "0"], "--control-rate"),
+    (ENGINE, "seed negative", ["--seed", "-3"], "--seed"),
+]  # fmt: skip
+ONE_COMMAND = [
+    ("simulate", "tol negative", ["--tol", "-1"], "--tol"),
+    ("simulate", "model unknown", ["--model", "mujoco"], "--model"),
+    ("episode", "fps zero", ["--fps", "0"], "--fps"),
+    ("episode", "fps zero with a video", ["--fps", "0", "--video", "v.mp4"], "--fps"),
+    ("episode", "video suffix", ["--video", "v.avi"], "--video"),
+    ("episode", "width too large", ["--width", "5000"], "--width"),
+    ("episode", "camera unknown", ["--camera", "top"], "--camera"),
+    ("episode", "sensor unknown", ["--sensor", "lidar"], "--sensor"),
+    ("episode", "camera size", ["--camera-size", "0x0"], "--camera-size"),
+    ("episode", "camera rate zero", ["--camera-rate", "0"], "--camera-rate"),
+    ("episode", "log every zero", ["--log-every", "0"], "--log-every"),
+    ("episode", "start unknown", ["--start", "somewhere"], "--start"),
+    ("roa", "points zero", ["--points", "0"], "--points"),
+    ("roa", "tol zero", ["--tol", "0"], "--tol"),
+    ("crossval", "periods too few", ["--periods", "1"], "--periods"),
+    ("design", "box fraction", ["--box", "m=2"], "--box"),
+    ("design", "box name", ["--robust", "--box", "mass=0.1"], "--box"),
+    ("design", "families unknown", ["--families", "circles"], "--families"),
+    ("design", "fn-min negative", ["--fn-min", "-1"], "--fn-min"),
+    ("design", "top zero", ["--top", "0"], "--top"),
+    ("plan", "friction bound", ["--friction-max", "-1"], "--friction-max"),
+    ("mjcf", "out is a file", ["--out", "a_file"], "--out"),
+    ("mjcf", "out holds someone's work", ["--out", "thesis"], "--out"),
+    ("mjcf", "torque limit zero", ["--torque-limit", "0"], "--torque-limit"),
+    ("verify", "scenario unknown", [], "scenario"),
+]
+
+
+def _cases():
+    for command, base in COMMANDS.items():
+        for name, extra, flag in EVERY_COMMAND:
+            yield pytest.param(base + extra, flag, id=f"{command}: {name}")
+        for commands, name, extra, flag in SOME_COMMANDS:
+            if command in commands:
+                yield pytest.param(base + extra, flag, id=f"{command}: {name}")
+    for command, name, extra, flag in ONE_COMMAND:
+        base = ["verify", "everything"] if name == "scenario unknown" else COMMANDS[command]
+        yield pytest.param(base + extra, flag, id=f"{command}: {name}")
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A working folder with the inputs the cases point at; returns its listing."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a_folder").mkdir()
+    (tmp_path / "a_file").write_text("not a folder")
+    (tmp_path / "binary.toml").write_bytes(b"\xff\xfe\x00m = 1")
+    (tmp_path / "broken.toml").write_text("m = = 1\n")
+    (tmp_path / "thesis").mkdir()
+    (tmp_path / "thesis" / "chapter1.tex").write_text("years of work")
+    return tmp_path
+
+
+def _listing(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize(("argv", "flag"), list(_cases()))
+def test_bad_input_exits_2_naming_the_flag_and_writes_nothing(workdir, capsys, argv, flag):
+    before = _listing(workdir)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err, "no message"
+    assert flag in err[-1], err[-1]
+    assert "Traceback" not in "\n".join(err)
+    assert _listing(workdir) == before
+    assert (workdir / "thesis" / "chapter1.tex").read_text() == "years of work"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
+def test_an_unwritable_output_folder_is_refused(workdir, capsys):
+    locked = workdir / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        assert main(["plan", "--json", str(locked / "plan.json")]) == 2
+        assert "not writable" in capsys.readouterr().err
+    finally:
+        locked.chmod(0o700)
