@@ -9,7 +9,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: demo test test-slow test-all bench lint clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py butterfly_mj/mujoco/_native.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'

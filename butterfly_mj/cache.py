@@ -33,6 +33,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import to_jsonable
 
 __all__ = ["configure", "root", "key", "cached", "entry_dir", "source_fingerprint"]
@@ -43,7 +44,15 @@ _settings: dict[str, Any] = {"directory": None, "enabled": True}
 
 
 def configure(directory: str | Path | None = None, *, enabled: bool = True) -> None:
-    """Use ``directory`` (None: the default) for the cache, or disable it."""
+    """Use ``directory`` (None: the default) for the cache, or disable it.
+
+    Raises
+    ------
+    UserInputError
+        If ``directory`` names an existing file.
+    """
+    if directory is not None and os.path.exists(directory) and not os.path.isdir(directory):
+        raise UserInputError(f"--cache {directory}: is a file, expected a folder")
     _settings["directory"] = None if directory is None else Path(directory)
     _settings["enabled"] = enabled
 

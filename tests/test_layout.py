@@ -104,11 +104,14 @@ def test_no_library_module_selects_a_matplotlib_backend():
 
 def test_the_cli_stays_thin():
     """The command line turns arguments into settings and calls the library: no function of it
-    is longer than 80 lines (policy belongs in the library, where it is tested and reusable)."""
-    long = []
+    is longer than 80 lines and all of it stays under 600 (policy belongs in the library, where it
+    is tested and reusable)."""
+    long, lines = [], 0
     for path in sorted((ROOT / "butterfly_mj" / "cli").glob("*.py")):
+        lines += len(path.read_text().splitlines())
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 if node.end_lineno - node.lineno + 1 > 80:
                     long.append(f"{path.name}:{node.name}")
     assert long == []
+    assert lines < 600

@@ -55,14 +55,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     from butterfly_mj import cache
 
-    if args.cache and os.path.exists(args.cache) and not os.path.isdir(args.cache):
-        print(f"butterfly-mj {args.command}: error: --cache {args.cache}: is a file, expected a"
-              " folder", file=sys.stderr)  # fmt: skip
-        return 2
-    cache.configure(args.cache, enabled=not args.no_cache)
     previous = signal.signal(signal.SIGTERM, _terminate)
     name = f"butterfly-mj {args.command}"
     try:
+        cache.configure(args.cache, enabled=not args.no_cache)
         return args.func(args)
     except UserInputError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)

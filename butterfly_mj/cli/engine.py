@@ -20,8 +20,7 @@ from butterfly_mj.io import Outputs, Report
 
 __all__ = ["register"]
 
-MUJOCO_Q = "1,1,10"
-MUJOCO_Q_TUPLE = (1.0, 1.0, 10.0)
+MUJOCO_Q = "1,1,10"  # controllers.EPISODE_Q
 
 
 def cmd_mjcf(args: argparse.Namespace) -> int:
@@ -50,13 +49,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
     locked plates from phi0 = 0.55."""
     from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.studies.validate_mujoco import validate_report
-    from controllers.synthesis import ControlSettings, synthesize
+    from controllers import EPISODE_Q, stabilize
 
     params = params_from(args)
     fast = None
     if not args.no_fast:  # the fast regime: surov2015 under its sampled-data gains
         orbit = OrbitSpec("surov2015").plan(params)
-        fast = (orbit, synthesize(orbit, ControlSettings(Q=MUJOCO_Q_TUPLE)).controller)
+        fast = (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
     return deliver(args, validate_report(params, fast=fast))
 
 
@@ -93,7 +92,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
     LQR weight defaults to Q = 1,1,10 here (a heavier weight on z, the orbit's energy level).
     The transverse norm left on the orbit has two sources: the torque held over each control
     period (order h with --gains continuous, order h^2 with sampled) and MuJoCo's
-    semi-implicit integration at its 0.25 ms step (about 0.0016 on designed, 0.005 on
+    semi-implicit Euler step of 0.25 ms (about 0.0016 on designed, 0.005 on
     surov2015)."""
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, episode_report
 
@@ -179,12 +178,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
 
     p = command(sub, "mjcf", cmd_mjcf)
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        help="output folder (default: the package's models/butterfly_robot)",
-    )
+    help = "output folder (default: the package's models/butterfly_robot)"
+    p.add_argument("--out", metavar="DIR", type=Path, help=help)
     add_option(p, "--torque-limit", None, "motor torque limit [N m]", lo=0, hi=10, open_lo=True)
     p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
     add_outputs(p, plot=False)

@@ -27,7 +27,7 @@ def test_ten_periods_on_the_designed_orbit_with_contact(sim, designed, controlle
     s = log.summary()
     assert s["terminated_reason"] is None and s["periods_completed"] >= 10
     assert not s["lost_contact"] and s["contact_drops"] == 0 and s["Fn_min_N"] > 0
-    assert s["transverse_norm_last_period"] <= 1e-2
+    assert s["transverse_norm_last_period"] <= 5e-3  # sampled-data gains; 0.004 continuous
     assert s["verdict"] == "attracted"
 
 

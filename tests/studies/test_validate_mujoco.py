@@ -21,3 +21,11 @@ def test_validate_mujoco_meets_the_fidelity_bars(tmp_path):
     assert v["warnings"] == 0
     assert v["ball_z_max_m"] <= 1e-4
     assert v["details"]["rolling"]["contacts_min"] == 2
+    # The fast regime (issue "physics at speed"): surov2015 in closed loop for 60 s from the
+    # orbit and from rest, every physics step counted; plates driven along its theta(t); locked
+    # plates from phi0 = 0.55.
+    assert v["contact_drops_fast"] == 0
+    assert v["Fn_err_rms_over_mg_fast"] <= 0.005
+    assert max(v["transverse_norm_last_period_fast"].values()) <= 0.01
+    assert v["driven_fast_phi_err_max_rad"] <= 0.01
+    assert v["locked_fast_phi_err_max_rad"] <= 0.01

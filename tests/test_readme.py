@@ -1,0 +1,64 @@
+"""The README's examples run as written: its Python block, and every `butterfly-mj` command of
+its command-line section with the exit code and the outcome its comment states. Commands the
+README times at 20 s or less run in `make test`; the longer ones are marked slow."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from butterfly_mj.cli import main
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+BLOCKS = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
+#: What a comment promises, and what the printed summary must then show.
+OUTCOMES = {
+    "not_converged": r"verdict\s+not_converged",
+    "attracted": r"verdict\s+attracted",
+    "converged: true": r"converged\s+True",
+    "0 contact drops": r"contact_drops\s+0\b",
+}
+
+
+def _commands():
+    for lang, body in BLOCKS:
+        if lang != "sh":
+            continue
+        for line in body.splitlines():
+            if not line.startswith("butterfly-mj "):
+                continue
+            command, _, comment = line.partition("#")
+            timed = re.search(r"\((\d+(?:\.\d+)?) (s|min)\)", comment)
+            assert timed, f"the README gives no time for: {line}"
+            seconds = float(timed[1]) * (60 if timed[2] == "min" else 1)
+            marks = [pytest.mark.slow] if seconds > 20 else []
+            yield pytest.param(command.strip(), comment, marks=marks, id=command.strip()[13:])
+
+
+def test_the_python_example_runs(tmp_path, monkeypatch, capsys):
+    (code,) = [body for lang, body in BLOCKS if lang == "python"]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("exponentially stable")
+    assert out[1] == "attracted 0"
+    assert out[2] == "True"
+
+
+@pytest.mark.parametrize(("command", "comment"), list(_commands()))
+def test_the_readme_commands_do_what_they_say(tmp_path, monkeypatch, capsys, command, comment):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "renders").mkdir()
+    argv = shlex.split(command)[1:]
+    expected = 2 if "exit 2" in comment else 0
+    assert main(argv) == expected, capsys.readouterr().err
+    out = capsys.readouterr().out
+    for phrase, pattern in OUTCOMES.items():
+        if phrase in comment:
+            assert re.search(pattern, out), f"{phrase!r} promised, not printed"
+            break
+    for flag in ("--json", "--log"):
+        if expected == 0 and flag in argv:
+            target = Path(argv[argv.index(flag) + 1])
+            assert target.exists() or target.with_suffix(".npz").exists()
