@@ -159,6 +159,25 @@ def save_npz(path: str | Path, **arrays: Any) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
+#: Signals the command line's handlers received. Python drops an exception raised inside a
+#: ``__del__`` method (a renderer's, say) when a signal lands there, so the handler's
+#: KeyboardInterrupt can be lost; the record still stops :meth:`Outputs.commit`.
+_SIGNALS: list[int] = []
+
+
+def record_signal(signum: int | None) -> None:
+    """Note that the process received ``signum`` (None: forget every signal noted)."""
+    if signum is None:
+        _SIGNALS.clear()
+    else:
+        _SIGNALS.append(signum)
+
+
+def received_signal() -> int | None:
+    """The first signal noted by :func:`record_signal`, or None."""
+    return _SIGNALS[0] if _SIGNALS else None
+
+
 class Outputs:
     """The files of one command, published together by :meth:`commit` (see the module
     docstring). Use as a context manager: leaving it with an exception discards the staged
@@ -211,7 +230,12 @@ class Outputs:
         return [path for _, path in self._staged]
 
     def commit(self) -> list[Path]:
-        """Rename every staged file into place; returns the published paths."""
+        """Rename every staged file into place; returns the published paths.
+
+        Raises KeyboardInterrupt instead if the process received a signal (see
+        :func:`record_signal`): an interrupted command publishes nothing."""
+        if _SIGNALS:
+            raise KeyboardInterrupt(f"signal {_SIGNALS[0]}")
         published = []
         for tmp, path in self._staged:
             os.replace(tmp, path)

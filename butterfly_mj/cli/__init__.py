@@ -22,10 +22,6 @@ from butterfly_mj.errors import UserInputError
 __all__ = ["main", "build_parser"]
 
 
-class _Terminated(BaseException):
-    """Raised by the SIGTERM handler so that cleanup (``finally``, context managers) runs."""
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``butterfly-mj`` (all subcommands)."""
     from butterfly_mj.cli import analytic, engine
@@ -42,8 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _terminate(signum, frame) -> None:
-    raise _Terminated()
+def _interrupt(signum, frame) -> None:
+    """SIGINT and SIGTERM: note the signal, then unwind (cleanup in ``finally`` runs)."""
+    from butterfly_mj.io import record_signal
+
+    record_signal(signum)
+    raise KeyboardInterrupt()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -54,8 +54,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or bad input (2, message printed)
         return int(exc.code or 0)
     from butterfly_mj import cache
+    from butterfly_mj.io import received_signal, record_signal
 
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    record_signal(None)
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     name = f"butterfly-mj {args.command}"
     try:
         cache.configure(args.cache, enabled=not args.no_cache)
@@ -64,11 +66,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{name}: interrupted", file=sys.stderr)
-        return 130
-    except _Terminated:
-        print(f"{name}: terminated", file=sys.stderr)
-        return 143
+        signum = received_signal() or signal.SIGINT
+        print(f"{name}: {'terminated' if signum == signal.SIGTERM else 'interrupted'}",
+              file=sys.stderr)  # fmt: skip
+        return 128 + signum
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`)
         sys.stderr.close()
         return 0
@@ -80,4 +81,5 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
