@@ -64,13 +64,36 @@ def run() -> list[tuple[str, str]]:
     t_cam = (time.process_time() - start) / FRAMES
     start = time.process_time()
     for _ in range(FRAMES):
-        cam.measure(data)
+        cam.locate(cam.image(data))
     t_measure = (time.process_time() - start) / FRAMES
     cam.close()
     rows.append(
         (
-            "vision-sensor frame (no shadows, no multisampling) / with the OpenCV ball fit",
+            "vision-sensor frame (no shadows, no multisampling) / with the ball detection",
             f"{t_cam * 1e3:.1f} ms / {t_measure * 1e3:.1f} ms CPU",
         )
     )
+    rows.append(_sensor_loops())
     return rows
+
+
+def _sensor_loops() -> tuple[str, str]:
+    """CPU per simulated second of a 10 s episode from rest, per sensor, side by side."""
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.planning.presets import orbit_from_preset
+    from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
+    from controllers import EPISODE_Q, stabilize
+
+    params = RobotParams()
+    orbit = orbit_from_preset(params, "designed")
+    ctrl = stabilize(orbit, Q=EPISODE_Q).controller
+    cpu = {}
+    for sensor in ("state", "camera-model", "camera"):
+        config, chosen = EpisodeConfig(duration=10.0), SensorSettings(sensor=sensor)
+        summary, _ = run_mujoco_episode(params, orbit, ctrl, config, start="rest", sensor=chosen)
+        cpu[sensor] = summary["cpu_s_per_sim_s"]
+    return (
+        "closed loop from rest, CPU s per simulated s: state / camera model (EKF) / rendered"
+        " camera 640 x 480 at 60 Hz (EKF)",
+        " / ".join(f"{cpu[k]:.3f}" for k in ("state", "camera-model", "camera")),
+    )

@@ -6,11 +6,13 @@ Subpackages, from the ground up (each imports only those above it in this list):
 * :mod:`butterfly_mj.model` - parameters, the rim, geometry, the analytic models and simulators;
 * :mod:`butterfly_mj.planning` - virtual holonomic constraints, orbits, feasibility, design;
 * :mod:`butterfly_mj.mujoco` - the MJCF model, the contact core, episodes and sweeps, camera;
+* :mod:`butterfly_mj.sensing` - the delay-aware ball estimator, the camera model;
 * :mod:`butterfly_mj.studies` - verification, validation, cross-validation, regions of attraction;
 * :mod:`butterfly_mj.cli` - the ``butterfly-mj`` command (the only importer of :mod:`controllers`).
 
 The public API, one call each with the command line's defaults (:mod:`butterfly_mj.api`):
-:func:`robot`, :func:`plan`, :func:`episode`, :func:`contact_forces`, :func:`mujoco_model`;
+:func:`robot`, :func:`plan`, :func:`episode`, :func:`contact_forces`, :func:`mujoco_model`,
+:class:`CameraModel` (for ``episode(..., sensor="camera-model", camera=...)``);
 gains from :func:`controllers.stabilize`. They are loaded on first use, so that importing a
 submodule does not import them all.
 """
@@ -24,7 +26,9 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
 
 __version__ = "0.2.0"
 
-__all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model", "__version__"]
+__all__ = [
+    "robot", "plan", "episode", "contact_forces", "mujoco_model", "CameraModel", "__version__",
+]  # fmt: skip
 
 
 def __getattr__(name: str):

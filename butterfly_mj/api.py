@@ -49,9 +49,10 @@ from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from butterfly_mj.planning.presets import OrbitSpec
+from butterfly_mj.sensing.camera_model import CameraModel
 from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, run_mujoco_episode
 
-__all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model"]
+__all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model", "CameraModel"]
 
 
 def robot(
@@ -80,6 +81,7 @@ def episode(
     duration: float = 20.0,
     video: str | Path | None = None,
     sensor: str = "state",
+    camera: CameraModel | None = None,
     **config: Any,
 ) -> tuple[dict[str, Any], EpisodeLog]:
     """One closed-loop MuJoCo episode; returns (summary, log) as ``butterfly-mj episode`` prints
@@ -94,7 +96,11 @@ def episode(
         Simulated time [s].
     video : path, optional
         Render an mp4 there (written whole at the end, or not at all).
-    sensor : {"state", "camera"}
+    sensor : {"state", "camera", "camera-model"}
+        What the controller sees (the rendered camera or the camera model go through the
+        delay-aware estimator).
+    camera : CameraModel, optional
+        Frame rate, latency, noise, ... of the camera (default: 60 Hz, 8 ms, no noise).
     config
         Further :class:`~butterfly_mj.mujoco.episode.EpisodeConfig` fields (``control_rate``,
         ``log_every``, ``seed``, ...).
@@ -102,11 +108,12 @@ def episode(
     settings = EpisodeConfig(duration=duration, **config)
     sensors = SensorSettings(sensor=sensor)
     if video is None:
-        return run_mujoco_episode(params, orbit, controller, settings, start=start, sensor=sensors)
+        return run_mujoco_episode(params, orbit, controller, settings, start=start,
+                                  sensor=sensors, camera=camera)  # fmt: skip
     with Outputs() as out:
         target = out.reserve(check_output_file(video, (".mp4",)))
         result = run_mujoco_episode(
-            params, orbit, controller, settings, start=start, sensor=sensors,
+            params, orbit, controller, settings, start=start, sensor=sensors, camera=camera,
             video=VideoSettings(path=target),
         )  # fmt: skip
         out.commit()

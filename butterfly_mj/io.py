@@ -268,3 +268,16 @@ class Report:
     figures: dict[str, Callable[[], Any]] = dataclasses.field(default_factory=dict)
     log: Callable[[Outputs, Path], None] | None = None
     exit_code: int = 0
+
+    #: Summary entries left to the JSON (too long for a terminal).
+    LONG = ("params", "details", "table", "calibration", "camera")
+
+    def text(self) -> str:
+        """The title and one line per summary entry, as the command line prints them."""
+        width = max((len(k) for k in self.summary), default=0)
+        lines = [self.title]
+        for key, value in self.summary.items():
+            if key not in self.LONG:
+                shown = f"{value:.6g}" if isinstance(value, float) else value
+                lines.append(f"  {key:<{width}}  {shown}")
+        return "\n".join(lines)

@@ -32,6 +32,7 @@ from scipy.interpolate import CubicSpline
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.dynamics import InertiaConstants, drift_and_input, geometry_columns
+from butterfly_mj.model.table import PeriodicTable
 from butterfly_mj.model.xp import SCALAR, VECTOR
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
@@ -97,17 +98,11 @@ class TransverseLQR:
             [th - phi, d1, d2, orbit.phidot(phi), k[:, 0], k[:, 1], k[:, 2]]
             + list(geometry_columns(geo))
         )
-        table[-1] = table[0]
-        self._table = CubicSpline(phi - orbit.phi0, table, bc_type="periodic")
-        # Scalar fast path: the spline's piecewise-cubic coefficients on the uniform grid, so that
-        # one state costs one row lookup (one small matrix-vector product) and Python float
-        # arithmetic (torque_from_floats).
-        self._coef = np.ascontiguousarray(np.moveaxis(self._table.c, 0, 2))  # (n, fields, 4)
-        self._h = TWO_PI / n
-        self._n = n
+        # One lookup table in phi; its float fast path (PeriodicTable.row) serves one state.
+        self._table = PeriodicTable(orbit.phi0, TWO_PI, table)
 
     def _lookup(self, phi: Array) -> Array:
-        return self._table(np.mod(phi - self.orbit.phi0, TWO_PI))
+        return self._table(phi)
 
     def transverse(self, state: ArrayLike) -> Array:
         """x_perp = (y, y', z) of states ``(..., 4)``."""
@@ -141,13 +136,6 @@ class TransverseLQR:
         u = (v - P1) / K1
         return u, a_th + b_th * u, a_ph + b_ph * u
 
-    def _row(self, phi: float) -> list[float]:
-        """The table row at one phi (the piecewise cubic of the uniform grid, in floats)."""
-        x = (phi - self.orbit.phi0) % TWO_PI
-        i = min(int(x / self._h), self._n - 1)
-        t = x - i * self._h
-        return self._coef[i].dot((t * t * t, t * t, t, 1.0)).tolist()
-
     def _midpoint(self, theta, phi, dtheta, dphi, a_th, a_ph) -> tuple:
         """The state half a hold period ahead (second order in the hold period)."""
         hh = 0.5 * self.hold_period
@@ -163,10 +151,10 @@ class TransverseLQR:
         """Plate torque for one state given as floats [N m]: the per-step hot path of a single
         simulation (one table row, then :meth:`_law` on floats, where numpy's per-call overhead
         would cost more than the arithmetic)."""
-        u, a_th, a_ph = self._law(self._row(phi), theta, phi, dtheta, dphi, SCALAR)
+        u, a_th, a_ph = self._law(self._table.row(phi), theta, phi, dtheta, dphi, SCALAR)
         if self.hold_period is not None:
             mid = self._midpoint(theta, phi, dtheta, dphi, a_th, a_ph)
-            u = self._law(self._row(mid[1]), *mid, SCALAR)[0]
+            u = self._law(self._table.row(mid[1]), *mid, SCALAR)[0]
         if self.torque_limit is not None:
             u = min(max(u, -self.torque_limit), self.torque_limit)
         return u

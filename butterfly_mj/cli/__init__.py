@@ -24,7 +24,7 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``butterfly-mj`` (all subcommands)."""
-    from butterfly_mj.cli import analytic, engine
+    from butterfly_mj.cli import analytic, camera, engine
 
     parser = argparse.ArgumentParser(
         prog="butterfly-mj",
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     analytic.register(sub)
     engine.register(sub)
+    camera.register(sub)
     return parser
 
 

@@ -98,13 +98,14 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
     sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
     video = from_args(VideoSettings, args)  # validated now, the path is reserved below
+    camera = camera_from(args, sensor)
     params, config, orbit, ctrl = _setup(args)
     with Outputs() as out:
         if args.video:
             video = from_args(VideoSettings, args, path=out.reserve(args.video))
         with _bar(args, config.duration * config.control_rate, "episode") as bar:
             report = episode_report(
-                params, orbit, ctrl, config, start=args.start, sensor=sensor,
+                params, orbit, ctrl, config, start=args.start, sensor=sensor, camera=camera,
                 video=video if args.video else None, progress=bar.update,
                 metadata={"gains_source": ctrl.source},
             )  # fmt: skip
@@ -168,6 +169,23 @@ def cmd_demo(args: argparse.Namespace) -> int:
             args.out.rmdir()  # a failed demo leaves no trace
 
 
+def add_sensor(p: argparse.ArgumentParser) -> None:
+    from butterfly_mj.sensing.camera_model import CameraModel
+    from butterfly_mj.studies.episodes import SensorSettings
+
+    g = p.add_argument_group("sensor")
+    add_options(g, SensorSettings, ["sensor", "camera_calibration", "estimator_accel_psd"])
+    fields = ["rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout"]
+    add_options(g, CameraModel, fields + ["uncompensated"])
+    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
+
+
+def camera_from(args: argparse.Namespace, sensor):
+    from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
+
+    return with_calibration(from_args(CameraModel, args, seed=args.seed), sensor.camera_calibration)
+
+
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
     add_vhc(p)
     add_control(p, q_default=MUJOCO_Q, rate=False)
@@ -175,7 +193,7 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
+    from butterfly_mj.studies.episodes import VideoSettings
 
     p = command(sub, "mjcf", cmd_mjcf)
     help = "output folder (default: the package's models/butterfly_robot)"
@@ -193,9 +211,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("video")
     g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
     add_options(g, VideoSettings, ["fps", "width", "height", "camera", "antialias"])
-    g = p.add_argument_group("sensor")
-    add_options(g, SensorSettings, ["sensor", "camera_rate", "camera_delay"])
-    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
+    add_sensor(p)
     _engine_options(p)
     add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
 

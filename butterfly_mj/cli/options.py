@@ -70,14 +70,9 @@ def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argpa
         help="robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)",
     )
     g.add_argument("--params", metavar="FILE", help="TOML file of parameters applied on the preset")
-    g.add_argument(
-        "--param",
-        metavar="NAME=VALUE",
-        action="append",
-        default=[],
-        help="override one parameter (repeatable): m, J_b, J_p, R_b, d, g, rim_delta0,"
-        " rim_delta2, rim_c0, rim_cosK, rim_sinK, effective_radius",
-    )
+    g.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
+                   help="override one parameter (repeatable): m, J_b, J_p, R_b, d, g, rim_delta0,"
+                   " rim_delta2, rim_c0, rim_cosK, rim_sinK, effective_radius")  # fmt: skip
     g = p.add_argument_group("set-up cache (geometry tables, orbits, gains, model folders)")
     g.add_argument("--cache", metavar="DIR", help="cache folder (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="compute everything afresh")
@@ -87,22 +82,10 @@ def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argpa
 
 def params_from(args: argparse.Namespace):
     """--robot, then --params FILE, then each --param (errors name the flag)."""
-    from butterfly_mj.model.params import load_params, parse_param_overrides
+    from butterfly_mj.model.params import params_from_options
     from butterfly_mj.model.robots import robot_params
 
-    def flagged(exc: UserInputError) -> UserInputError:
-        text = str(exc)
-        return UserInputError(text if text.startswith("--param") else f"--param {text}")
-
-    try:
-        overrides = parse_param_overrides(args.param)
-    except UserInputError as exc:
-        raise flagged(exc) from None
-    params = load_params(args.params, base=robot_params(args.robot))
-    try:
-        return params.replace(**overrides)
-    except UserInputError as exc:
-        raise flagged(exc) from None
+    return params_from_options(robot_params(args.robot), args.params, args.param)
 
 
 def add_outputs(p: argparse.ArgumentParser, *, plot: bool = True, log: str | None = None) -> None:
@@ -135,11 +118,7 @@ def deliver(
     """Print a study's report, stage its --json, --plot and --log outputs and publish them all
     (in ``out`` when the caller already staged files there); the report's exit code."""
     if not quiet:
-        print(report.title)
-        width = max((len(k) for k in report.summary), default=0)
-        for key, value in report.summary.items():
-            if key not in ("params", "details"):  # in the JSON; too long for the terminal
-                print(f"  {key:<{width}}  {f'{value:.6g}' if isinstance(value, float) else value}")
+        print(report.text())
     with out or Outputs() as staged:
         if getattr(args, "json", None):
             staged.json(args.json, report.summary)

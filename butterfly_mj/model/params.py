@@ -336,3 +336,25 @@ def load_params(
     if overrides:
         params = params.replace(**dict(overrides))
     return params
+
+
+def params_from_options(
+    robot: RobotParams, path: str | Path | None, items: Iterable[str]
+) -> RobotParams:
+    """The command line's parameters: the ``robot`` preset, then the TOML file ``path``
+    (``--params``), then each ``name=value`` of ``items`` (``--param``); every error names its
+    flag."""
+
+    def flagged(exc: UserInputError) -> ParameterError:
+        text = str(exc)
+        return ParameterError(text if text.startswith("--param") else f"--param {text}")
+
+    try:
+        overrides = parse_param_overrides(items)
+    except UserInputError as exc:
+        raise flagged(exc) from None
+    params = load_params(path, base=robot)
+    try:
+        return params.replace(**overrides)
+    except UserInputError as exc:
+        raise flagged(exc) from None

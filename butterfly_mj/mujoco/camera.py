@@ -1,42 +1,73 @@
-"""A simulated camera in the loop: the ball seen by the vision camera, as on the real robot.
+"""The ball seen by the vision camera, as on the real robot: rendering and detection.
 
-The real robot measures the plates with an encoder and the ball with a camera. Here
-:class:`BallCamera` renders the scene's ``vision`` camera offscreen (MuJoCo's renderer; the package
-selects EGL when headless), thresholds the ball's colour in HSV with OpenCV, fits the smallest
-enclosing circle to the largest blob's outline (the plates hide part of the ball; a centroid would
-be biased away from them) and maps its centre to the plane of the ball centre with the pinhole
-model of the camera (it looks along -z from height Z, vertical field of view ``fovy``):
-``x = (u - W/2) Z / f``, ``y = -(v - H/2) Z / f``, ``f = (H/2) / tan(fovy/2)``.
+:class:`BallCamera` renders the scene's ``vision`` camera offscreen (MuJoCo's renderer; the
+package selects EGL when headless; no shadows or multisampling, which a machine-vision frame
+does not need) after bringing the kinematics up to the current state (after ``mj_step`` the
+renderer would draw the step's start: 0.5-3 mrad of lag). :meth:`BallCamera.locate` is a
+pipeline that would run on a real image:
 
-:class:`CameraInTheLoop` wraps any controller: it reads theta and theta' from the encoder (the
-hinge joint) and estimates phi and phi' from the camera frames with an alpha-beta tracker that
-runs at the control rate, predicts between frames, and compensates a camera delay (8 ms on the
-real robot) by predicting the delayed measurement forward. The true state it is handed is used
-only for theta, theta' (and logged for comparison), never for the ball.
+1. threshold the ball's colour in HSV and take the largest blob's outline (OpenCV);
+2. keep the outline pixels that face the dark background - the front plate hides part of the
+   ball and tints it, so the outline there is not the ball's - and move each half a pixel
+   outward, from the boundary pixel's centre onto the edge;
+3. fit a circle to them by least squares (``scipy.optimize.least_squares``, centre and radius);
+4. back-project the centre through the pinhole model of the camera (it looks along -z from
+   height Z, vertical field of view ``fovy``): ``x = (u + 1/2 - W/2) Z / f``,
+   ``y = -(v + 1/2 - H/2) Z / f``, ``f = (H/2) / tan(fovy/2)``.
+
+Measured along random states against MuJoCo's ball centre, the error in phi is 0.48 mrad rms
+(bias -0.06 mrad) at 640 x 480 and 0.16 mrad at 1280 x 960; the smallest enclosing circle of
+the blob (the detector before) gave 1.03 and 0.93 mrad.
+
+:class:`RenderedCamera` is the frame source of
+:class:`~butterfly_mj.sensing.feedback.EstimatedFeedback`: it renders and detects at the
+exposures of a schedule (a :class:`~butterfly_mj.sensing.camera_model.ModelledCamera`, whose
+timing it borrows) and turns the centre into phi with the encoder's theta at the exposure.
 """
 
 from __future__ import annotations
 
-import collections
+import dataclasses
 import math
-from collections.abc import Callable
 
 import cv2
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import least_squares
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.render import make_renderer
 
-__all__ = ["BallCamera", "CameraInTheLoop"]
+__all__ = ["BallCamera", "Detection", "RenderedCamera", "phi_in_plate_frame"]
 
 Array = NDArray[np.float64]
 TWO_PI = 2 * math.pi
 
 
+def phi_in_plate_frame(theta: float, x: float, y: float, near: float) -> float:
+    """The ball angle of a world point (x, y) with the plates at ``theta``, unwrapped to the
+    turn nearest ``near`` [rad] (clockwise from the plate's up axis, as in the models)."""
+    c, s = math.cos(theta), math.sin(theta)
+    raw = math.atan2(c * x + s * y, -s * x + c * y)
+    return raw + TWO_PI * round((near - raw) / TWO_PI)
+
+
+@dataclasses.dataclass(frozen=True)
+class Detection:
+    """A ball found in a frame: world centre (x, y) [m] in the plane z = 0, image centre (u, v)
+    and radius [px], and the outline points the circle was fitted to (shape (n, 2) [px])."""
+
+    x: float
+    y: float
+    u: float
+    v: float
+    radius_px: float
+    points: Array
+
+
 class BallCamera:
-    """Render the vision camera and locate the ball centre in the world plane z = 0.
+    """Render the vision camera and locate the ball centre (see the module docstring).
 
     Parameters
     ----------
@@ -50,28 +81,32 @@ class BallCamera:
     # HSV window of the red ball, wide enough for the part seen through the tinted front plate.
     LOWER = ((0, 60, 60), (160, 60, 60))
     UPPER = ((12, 255, 255), (180, 255, 255))
+    #: Brightest value (0-255) of the background beside an outline point that is kept.
+    DARK = 40
+    #: Outline points needed for a fit.
+    MIN_POINTS = 12
 
     def __init__(
-        self, model: mujoco.MjModel, *, width: int = 320, height: int = 240, camera: str = "vision"
+        self, model: mujoco.MjModel, *, width: int = 640, height: int = 480, camera: str = "vision"
     ) -> None:
         cam = model.camera(camera)
         if not np.allclose(model.cam_quat[cam.id], [1, 0, 0, 0]) or model.cam_pos[cam.id][2] <= 0:
             raise UserInputError(f"camera {camera!r}: must look along -z from above the plates")
+        self.model = model
         self.width, self.height, self.camera = width, height, camera
-        # A machine-vision frame needs neither shadows nor anti-aliasing (the ball fit does not
-        # use them) and renders 8 times faster without.
         self._renderer = make_renderer(model, width, height, samples=0, shadows=False)
         self._z = float(model.cam_pos[cam.id][2])
         self._center = np.asarray(model.cam_pos[cam.id][:2], dtype=float)
         self._f = (height / 2) / math.tan(math.radians(float(model.cam_fovy[cam.id])) / 2)
 
     def image(self, data: mujoco.MjData) -> NDArray[np.uint8]:
-        """The RGB frame of the current state."""
+        """The RGB frame of the current state (kinematics recomputed first)."""
+        mujoco.mj_kinematics(self.model, data)
         self._renderer.update_scene(data, camera=self.camera)
         return self._renderer.render()
 
-    def locate(self, rgb: NDArray[np.uint8]) -> tuple[float, float] | None:
-        """World (x, y) of the ball centre in an RGB frame, or None if no ball is seen [m]."""
+    def locate(self, rgb: NDArray[np.uint8]) -> Detection | None:
+        """The ball in an RGB frame, or None if it is not seen."""
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         mask = cv2.inRange(hsv, self.LOWER[0], self.UPPER[0]) | cv2.inRange(
             hsv, self.LOWER[1], self.UPPER[1]
@@ -82,119 +117,71 @@ class BallCamera:
         blob = max(contours, key=cv2.contourArea)
         if cv2.contourArea(blob) < 4:
             return None
-        # The plates hide part of the ball (less than half): the smallest circle enclosing the
-        # visible outline is the ball's, where a centroid would be pulled away from the plates.
-        (u, v), _ = cv2.minEnclosingCircle(blob)
+        (u0, v0), r0 = cv2.minEnclosingCircle(blob)
+        pts = blob[:, 0, :].astype(float)
+        out = pts - (u0, v0)
+        out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+        beside = np.rint(pts + 2.5 * out).astype(int)
+        beside = np.clip(beside, 0, (self.width - 1, self.height - 1))
+        free = rgb[beside[:, 1], beside[:, 0]].max(axis=1) < self.DARK
+        edge = pts[free] + 0.5 * out[free]
+        if len(edge) >= self.MIN_POINTS:
+            fit = least_squares(
+                lambda c: np.hypot(edge[:, 0] - c[0], edge[:, 1] - c[1]) - c[2],
+                (u0, v0, r0),
+                method="lm",
+            )
+            u, v, r = (float(c) for c in fit.x)
+        else:  # too little background-facing outline: the enclosing circle
+            u, v, r, edge = u0, v0, r0, np.zeros((0, 2))
         scale = self._z / self._f
         x = (u + 0.5 - self.width / 2) * scale + self._center[0]
         y = -(v + 0.5 - self.height / 2) * scale + self._center[1]
-        return float(x), float(y)
-
-    def measure(self, data: mujoco.MjData) -> tuple[float, float] | None:
-        """Render and locate: the ball centre seen now [m]."""
-        return self.locate(self.image(data))
+        return Detection(float(x), float(y), u, v, r, edge)
 
     def close(self) -> None:
         self._renderer.close()
 
 
-class CameraInTheLoop:
-    """Wrap a controller so that it sees the ball through the camera (see the module docstring).
+class RenderedCamera:
+    """Frames rendered and detected at the exposures of ``schedule`` (a frame source for
+    :class:`~butterfly_mj.sensing.feedback.EstimatedFeedback`).
 
     Parameters
     ----------
-    controller : callable
-        ``controller(state) -> torque``.
     camera : BallCamera
     data : mujoco.MjData
-        The simulation's data (rendered at the frame times).
-    rate_hz : float
-        Camera frame rate [Hz].
-    delay_s : float
-        Latency from exposure to measurement [s].
-    alpha, beta : float
-        Gains of the alpha-beta tracker on phi.
-    control_dt : float
-        Period of the controller calls [s].
-    predictor : callable, optional
-        ``predictor(state, u) -> phi''`` used between frames (e.g. the generalized model's);
-        without it the tracker predicts at constant phi'.
+        The simulation's data, rendered at each exposure.
+    schedule
+        Has ``exposes(step) -> bool`` and ``delay_steps`` (a ModelledCamera).
     """
 
-    def __init__(
-        self,
-        controller,
-        camera: BallCamera,
-        data: mujoco.MjData,
-        *,
-        rate_hz: float = 60.0,
-        delay_s: float = 0.008,
-        alpha: float = 0.3,
-        beta: float = 0.05,
-        control_dt: float = 1e-3,
-        predictor: Callable[[Array, float], float] | None = None,
-    ) -> None:
-        if not (rate_hz > 0 and delay_s >= 0 and 0 < alpha <= 1 and 0 < beta < 2):
-            raise UserInputError("camera: need rate > 0, delay >= 0, 0 < alpha <= 1, 0 < beta < 2")
-        self.controller, self.camera, self.data = controller, camera, data
-        self.rate_hz, self.delay_s = rate_hz, delay_s
-        self.alpha, self.beta, self.dt = alpha, beta, control_dt
-        self.predictor = predictor
-        self._u = 0.0
-        self._pending: collections.deque = collections.deque()
-        self._next_frame = 0.0
-        self._phi = self._phidot = None
-        self._last_update = 0.0
-        self.frames = self.misses = 0
-        self.errors: list[tuple[float, float, float]] = []  # (t, phi error, phi' error)
-        self.transverse = getattr(controller, "transverse", None)
-        self.describe = lambda: {
-            "sensor": "camera",
-            "rate_hz": rate_hz,
-            "delay_s": delay_s,
-            "alpha": alpha,
-            "beta": beta,
-            "image": [camera.width, camera.height],
-            "controller": getattr(controller, "describe", lambda: None)(),
-        }
+    def __init__(self, camera: BallCamera, data: mujoco.MjData, schedule) -> None:
+        self.camera, self.data, self.schedule = camera, data, schedule
+        self.delay_steps = schedule.delay_steps
+        self.last: Detection | None = None
 
-    def _phi_of(self, theta: float, xy: tuple[float, float], near: float) -> float:
-        c, s = math.cos(theta), math.sin(theta)
-        px, py = c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1]  # plate frame
-        raw = math.atan2(px, py)
-        return raw + TWO_PI * round((near - raw) / TWO_PI)
+    def exposes(self, step: int) -> bool:
+        return self.schedule.exposes(step)
 
-    def __call__(self, state: Array) -> float:
-        theta, phi_true, dtheta, phidot_true = (float(v) for v in state)
-        t = float(self.data.time)
-        if self._phi is None:  # initialise from the first frame, at rest as far as it knows
-            xy = self.camera.measure(self.data)
-            if xy is None:
-                raise UserInputError("camera: the ball is not visible in the first frame")
-            self._phi, self._phidot = self._phi_of(theta, xy, phi_true), 0.0
-            self._next_frame = t + 1.0 / self.rate_hz
-            self.frames += 1
-        else:  # predict: with the model's phi'' if given, else at constant phi'
-            if self.predictor is not None:
-                est = np.array([theta, self._phi, dtheta, self._phidot])
-                self._phidot += self.predictor(est, self._u) * self.dt
-            self._phi += self._phidot * self.dt
-        if t >= self._next_frame - 1e-12:
-            self._pending.append((t + self.delay_s, theta, self.camera.measure(self.data)))
-            self._next_frame += 1.0 / self.rate_hz
-            self.frames += 1
-        while self._pending and self._pending[0][0] <= t + 1e-12:
-            _, theta_then, xy = self._pending.popleft()
-            if xy is None:
-                self.misses += 1
-                continue
-            predicted_then = self._phi - self._phidot * self.delay_s
-            measured = self._phi_of(theta_then, xy, predicted_then)
-            residual = measured - predicted_then
-            elapsed = max(t - self._last_update, 1.0 / self.rate_hz)
-            self._phi += self.alpha * residual
-            self._phidot += self.beta * residual / elapsed
-            self._last_update = t
-        self.errors.append((t, self._phi - phi_true, self._phidot - phidot_true))
-        self._u = float(self.controller(np.array([theta, self._phi, dtheta, self._phidot])))
-        return self._u
+    def measure_state(self, state: Array, phi_near: float) -> float | None:
+        """phi [rad] of the ball found in a frame rendered now; ``state`` gives only theta
+        (the encoder)."""
+        found = self.camera.locate(self.camera.image(self.data))
+        self.last = found
+        if found is None:
+            return None
+        return phi_in_plate_frame(float(state[0]), found.x, found.y, phi_near)
+
+    def annotate(self, bgr: NDArray[np.uint8], camera: str) -> None:
+        """Draw the last detection into a video frame of the scene camera ``camera`` (only the
+        vision camera shares the detector's view; other cameras get none)."""
+        found = self.last
+        if found is None or camera != self.camera.camera:
+            return
+        k = bgr.shape[0] / self.camera.height
+        centre = (int(round((found.u + 0.5) * k - 0.5)), int(round((found.v + 0.5) * k - 0.5)))
+        cv2.circle(bgr, centre, int(round(found.radius_px * k)), (0, 255, 0), 1, cv2.LINE_AA)
+        cv2.drawMarker(bgr, centre, (0, 255, 0), cv2.MARKER_CROSS, 8, 1)
+        for u, v in found.points[:: max(1, len(found.points) // 40)]:
+            cv2.circle(bgr, (int((u + 0.5) * k), int((v + 0.5) * k)), 1, (255, 255, 0), -1)

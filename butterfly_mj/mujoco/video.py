@@ -94,6 +94,9 @@ class EpisodeVideo:
             raise UserInputError(f"--video {path}: OpenCV cannot write an mp4 file there")
         self._renderer = make_renderer(model, width, height, samples=4 if antialias else 0)
         self.frames = 0
+        #: Optional ``annotate(bgr_image, camera_name)`` drawing into each frame (the camera
+        #: sensor's detection).
+        self.annotate = None
         self._trail: list[list[tuple[int, int]]] = []
         self._inset = self._make_inset(orbit_phi, orbit_phidot)
 
@@ -133,6 +136,8 @@ class EpisodeVideo:
         self._renderer.update_scene(sim.data, camera=self.camera)
         rgb = self._renderer.render()
         img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+        if self.annotate is not None:
+            self.annotate(img, self.camera)
         fn0, fn1, _, _, _ = sim.contact_forces_per_plate()
         phi, phidot = float(state[1]), float(state[3])
         lines = [f"t = {t:6.2f} s", f"phi = {phi:7.3f} rad", f"F_n = {1e3 * (fn0 + fn1):6.2f} mN"]

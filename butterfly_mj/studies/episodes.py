@@ -28,12 +28,12 @@ import numpy as np
 
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Report
-from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.sensing.camera_model import CameraModel, ModelledCamera
 from butterfly_mj.studies.closed_loop import start_state
 
 __all__ = [
@@ -45,7 +45,7 @@ __all__ = [
     "orbit_metadata",
 ]
 
-SENSORS = ("state", "camera")
+SENSORS = ("state", "camera", "camera-model")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,16 +68,63 @@ class VideoSettings:
 
 @dataclasses.dataclass(frozen=True)
 class SensorSettings:
-    """What the controller sees: ``state`` (MuJoCo's state) or ``camera`` (the encoder for the
-    plates, the rendered vision camera read with OpenCV for the ball)."""
+    """What the controller sees: ``state`` (MuJoCo's state), ``camera`` (the encoder for the
+    plates, the rendered vision camera read with OpenCV for the ball, through the delay-aware
+    estimator) or ``camera-model`` (the same loop with phi sampled from MuJoCo's state by the
+    camera model, no rendering). The frame timing and noise are a
+    :class:`~butterfly_mj.sensing.camera_model.CameraModel`."""
 
     sensor: str = setting("state", "what the controller sees", choices=SENSORS)
-    camera_rate: float = setting(60.0, "camera frames per second [Hz]", lo=1, hi=1000)
-    camera_delay: float = setting(0.008, "camera latency, compensated [s]", lo=0, hi=0.5)
     camera_size: tuple[int, int] = (640, 480)
+    camera_calibration: Path | None = setting(
+        None, "camera-model numbers from `butterfly-mj camera calibrate` (JSON)",
+        kind=Path, optional=True,
+    )  # fmt: skip
+    estimator_accel_psd: float = setting(
+        0.005, "estimator: white phi'' disturbance [(rad/s^2)^2 s]", lo=0, hi=100,
+        flag="--estimator-psd",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check(self)
+
+
+#: phi noise per frame of the rendered detector at 640 x 480 [rad] (``camera calibrate``,
+#: random states: 0.48 mrad; it scales with the pixel size).
+DETECTOR_SIGMA_640 = 0.5e-3
+
+
+def sensing_controller(params, sim, controller, sensor: SensorSettings, camera: CameraModel,
+                       config: EpisodeConfig):  # fmt: skip
+    """``controller`` behind the chosen sensor: (wrapped controller, rendered camera or None)."""
+    if sensor.sensor == "state":
+        return controller, None
+    from butterfly_mj.sensing.ekf import BallEKF
+    from butterfly_mj.sensing.feedback import EstimatedFeedback
+
+    dt = 1.0 / config.control_rate
+    schedule = ModelledCamera(camera, control_dt=dt)
+    rendered = None
+    if sensor.sensor == "camera":
+        from butterfly_mj.mujoco.camera import BallCamera, RenderedCamera
+
+        width, height = sensor.camera_size
+        rendered = RenderedCamera(BallCamera(sim.model, width=width, height=height), sim.data,
+                                  schedule)  # fmt: skip
+        sigma = camera.noise_rad or DETECTOR_SIGMA_640 * 480 / height
+    else:
+        sigma = camera.noise_rad
+    ekf = BallEKF(params, dt=dt, sigma_phi=max(sigma, 1e-5), geometry=sim.geometry,
+                  accel_psd=sensor.estimator_accel_psd,
+                  history=max(64, 2 * schedule.delay_steps + 8))  # fmt: skip
+    describe = {**schedule.describe(), "sensor": sensor.sensor, "sigma_phi_filter": sigma}
+    if rendered is not None:
+        describe["image"] = list(sensor.camera_size)
+    wrapped = EstimatedFeedback(controller, ekf, rendered or schedule, describe=describe,
+                                compensate=not camera.uncompensated,
+                                torque_limit=config.torque_limit,
+                                velocity_lag_s=0.5 * float(sim.model.opt.timestep))  # fmt: skip
+    return wrapped, rendered
 
 
 def orbit_metadata(orbit: PeriodicOrbit, name: str | None = None) -> dict[str, Any]:
@@ -97,6 +144,7 @@ def run_mujoco_episode(
     *,
     start: str = "orbit",
     sensor: SensorSettings | None = None,
+    camera: CameraModel | None = None,
     video: VideoSettings | None = None,
     progress: Callable[[int], None] | None = None,
     metadata: dict[str, Any] | None = None,
@@ -105,21 +153,10 @@ def run_mujoco_episode(
     sensor = sensor or SensorSettings()
     sim = ButterflyMujoco.from_params(params)
     x0 = start_state(orbit, start)
-    wrapped = controller
-    if sensor.sensor == "camera":
-        from butterfly_mj.mujoco.camera import BallCamera, CameraInTheLoop
-
-        model = GeneralizedModel(params)
-        width, height = sensor.camera_size
-        wrapped = CameraInTheLoop(
-            controller,
-            BallCamera(sim.model, width=width, height=height),
-            sim.data,
-            rate_hz=sensor.camera_rate,
-            delay_s=sensor.camera_delay,
-            control_dt=1.0 / config.control_rate,
-            predictor=lambda x, u: float(model.accelerations(x, u)[1]),
-        )
+    if camera is None:
+        camera = (CameraModel.from_file(sensor.camera_calibration, seed=config.seed)
+                  if sensor.camera_calibration else CameraModel(seed=config.seed))  # fmt: skip
+    wrapped, rendered = sensing_controller(params, sim, controller, sensor, camera, config)
     meta = {"orbit": orbit_metadata(orbit), **(metadata or {})}
     run = {"progress": progress, "metadata": meta, "period_s": orbit.period}
     if video is None:
@@ -140,21 +177,18 @@ def run_mujoco_episode(
             orbit_phi=phi,
             orbit_phidot=orbit.phidot(phi),
         ) as writer:
+            writer.annotate = rendered.annotate if rendered is not None else None
             log = run_episode(
                 sim, wrapped, x0, config, frame_callback=writer.frame,
                 frame_interval_s=1.0 / video.fps, **run,
             )  # fmt: skip
         frames = writer.frames
     summary = {**log.summary(), "start": start, "orbit": meta["orbit"], "sensor": sensor.sensor}
-    if sensor.sensor == "camera":
-        err = np.array(wrapped.errors)
-        late = err[:, 0] >= min(1.0, err[-1, 0] / 2)
-        summary.update(
-            camera_frames=wrapped.frames,
-            camera_misses=wrapped.misses,
-            phi_estimate_err_rms_rad=float(np.sqrt(np.mean(err[late, 1] ** 2))),
-            phidot_estimate_err_rms=float(np.sqrt(np.mean(err[late, 2] ** 2))),
-        )
+    if sensor.sensor != "state":
+        settle = int(min(1.0, config.duration / 2) * config.control_rate)
+        summary.update(wrapped.statistics(settle_steps=settle))
+        summary.update(camera_rate_hz=camera.rate_hz, latency_s=camera.delay_s,
+                       camera=wrapped.describe())  # fmt: skip
     if frames is not None:
         summary.update(video_frames=frames, realtime_factor_note="with video rendering")
     return summary, log

@@ -25,13 +25,18 @@ COMMANDS = {
     "crossval": ["crossval"],
     "roa": ["roa"],
     "demo": ["demo", "--out", "demo_out"],
+    "camera calibrate": ["camera", "calibrate"],
+    "camera budget": ["camera", "budget"],
 }
-WITH_PLOT = {"verify", "plan", "stabilize", "simulate", "validate-mujoco", "crossval", "roa"}
+WITH_PLOT = {"verify", "plan", "stabilize", "simulate", "validate-mujoco", "crossval", "roa",
+             "camera budget"}  # fmt: skip
 WITH_LOG = {"episode", "roa"}
-WITH_VHC = {"plan", "stabilize", "simulate", "episode", "crossval", "roa"}
-WITH_CONTROL = {"stabilize", "simulate", "episode", "crossval", "roa"}
-TIMED = {"verify", "simulate", "episode", "roa"}
-ENGINE = {"episode", "crossval", "roa"}
+WITH_VHC = {"plan", "stabilize", "simulate", "episode", "crossval", "roa", "camera calibrate",
+            "camera budget"}  # fmt: skip
+WITH_CONTROL = {"stabilize", "simulate", "episode", "crossval", "roa", "camera calibrate",
+                "camera budget"}  # fmt: skip
+TIMED = {"verify", "simulate", "episode", "roa", "camera budget"}
+ENGINE = {"episode", "crossval", "roa", "camera calibrate", "camera budget"}
 
 #: (class, the arguments, the flag the message must name) for every command.
 EVERY_COMMAND = [
@@ -80,6 +85,27 @@ ONE_COMMAND = [
     ("episode", "sensor unknown", ["--sensor", "lidar"], "--sensor"),
     ("episode", "camera size", ["--camera-size", "0x0"], "--camera-size"),
     ("episode", "camera rate zero", ["--camera-rate", "0"], "--camera-rate"),
+    ("episode", "camera noise negative", ["--camera-noise", "-1e-3"], "--camera-noise"),
+    ("episode", "camera dropout one", ["--camera-dropout", "1"], "--camera-dropout"),
+    ("episode", "camera jitter huge", ["--camera-jitter", "1"], "--camera-jitter"),
+    ("episode", "camera bias huge", ["--camera-bias", "0.5"], "--camera-bias"),
+    (
+        "episode",
+        "calibration missing",
+        ["--camera-calibration", "none.json"],
+        "--camera-calibration",
+    ),
+    (
+        "episode",
+        "calibration not JSON",
+        ["--camera-calibration", "broken.toml"],
+        "--camera-calibration",
+    ),
+    ("episode", "estimator psd negative", ["--estimator-psd", "-1"], "--estimator-psd"),
+    ("camera calibrate", "rate zero", ["--camera-rate", "0"], "--camera-rate"),
+    ("camera calibrate", "size", ["--camera-size", "2000x10"], "--camera-size"),
+    ("camera calibrate", "periods zero", ["--periods", "0"], "--periods"),
+    ("camera budget", "workers zero", ["--workers", "0"], "--workers"),
     ("episode", "log every zero", ["--log-every", "0"], "--log-every"),
     ("episode", "start unknown", ["--start", "somewhere"], "--start"),
     ("roa", "points zero", ["--points", "0"], "--points"),

@@ -1,58 +1,58 @@
+import math
+
+import mujoco
 import numpy as np
 import pytest
 
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.model.dynamics import GeneralizedModel
-from butterfly_mj.mujoco.camera import BallCamera, CameraInTheLoop
-from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.camera import BallCamera, phi_in_plate_frame
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.planning.presets import orbit_from_preset
-from controllers.synthesis import stabilize
 
 
 @pytest.fixture(scope="module")
-def setup(params):
-    orbit = orbit_from_preset(params, "designed")
-    sim = ButterflyMujoco.from_params(params)
-    return orbit, sim
+def sim(params):
+    return ButterflyMujoco.from_params(params)
 
 
-def test_camera_finds_the_ball_to_a_millimetre(setup):
-    orbit, sim = setup
+def _ball_phi(sim, theta):
+    x, y = sim.data.xpos[sim.model.body("ball").id][:2]
+    return phi_in_plate_frame(theta, float(x), float(y), 0.0)
+
+
+def test_the_detector_reads_phi_to_a_milliradian_without_bias(sim):
+    """Random plate and ball angles at 640 x 480: phi from the image against MuJoCo's ball
+    centre, rms <= 1 mrad and |bias| <= 0.2 mrad (the camera issue's bars)."""
     cam = BallCamera(sim.model, width=640, height=480)
+    rng = np.random.default_rng(3)
     errors = []
-    for phi in np.linspace(0, 2 * np.pi, 12, endpoint=False):
-        sim.set_state(orbit.state(np.array(phi)))
-        x, y = cam.measure(sim.data)
-        errors.append(
-            np.hypot(x - sim.data.qpos[sim.ball_qpos], y - sim.data.qpos[sim.ball_qpos + 1])
-        )
+    for _ in range(60):
+        theta, phi = rng.uniform(-math.pi, math.pi), rng.uniform(0, 2 * math.pi)
+        sim.set_state([theta, phi, 0.0, 0.0])
+        found = cam.locate(cam.image(sim.data))
+        seen = phi_in_plate_frame(theta, found.x, found.y, _ball_phi(sim, theta))
+        errors.append(seen - _ball_phi(sim, theta))
+        assert len(found.points) >= BallCamera.MIN_POINTS  # the fitted, not the fallback, circle
     cam.close()
-    assert max(errors) < 1e-3  # 1 px is ~1 mm here
+    e = np.array(errors)
+    assert np.sqrt(np.mean(e**2)) <= 1e-3
+    assert abs(np.mean(e)) <= 0.2e-3
 
 
-def test_camera_in_the_loop_tracks_phi(setup, params):
-    orbit, sim = setup
-    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0])).controller
-    model = GeneralizedModel(params)
-    cil = CameraInTheLoop(
-        ctrl,
-        BallCamera(sim.model, width=320, height=240),
-        sim.data,
-        rate_hz=30.0,
-        predictor=lambda x, u: float(model.accelerations(x, u)[1]),
-    )
-    log = run_episode(sim, cil, orbit.state(np.array(0.0)), EpisodeConfig(duration=1.5))
-    err = np.array(cil.errors)
-    assert cil.frames == 45 and cil.misses == 0
-    assert np.sqrt(np.mean(err[500:, 1] ** 2)) < 0.01  # phi from the camera, not from MuJoCo
-    assert log.terminated_reason is None
-    assert cil.describe()["sensor"] == "camera"
+def test_a_frame_shows_the_state_after_the_step_not_before(sim):
+    """With the plates spinning at 20 rad/s (5 mrad per 0.25 ms step), a frame rendered right
+    after mj_step sees the ball where MuJoCo's state is now, not at the step's start."""
+    cam = BallCamera(sim.model, width=640, height=480)
+    sim.set_state([0.0, 0.4, 20.0, 0.0])
+    for _ in range(4):
+        sim.step(0.0)
+    theta = float(sim.data.qpos[sim.hinge_qpos])
+    found = cam.locate(cam.image(sim.data))
+    seen = phi_in_plate_frame(theta, found.x, found.y, 0.4)
+    assert abs(seen - _ball_phi(sim, theta)) < 2e-3
+    cam.close()
 
 
-def test_camera_rejects_bad_settings(setup):
-    orbit, sim = setup
-    with pytest.raises(UserInputError):
-        CameraInTheLoop(lambda x: 0.0, None, sim.data, rate_hz=0.0)
+def test_camera_refuses_a_camera_not_looking_down(sim):
     with pytest.raises(UserInputError, match="camera"):
         BallCamera(sim.model, camera="oblique")
+    assert mujoco.mj_version() > 0

@@ -70,3 +70,22 @@ def test_bad_video_options_exit_2_and_write_nothing(tmp_path, capsys):
     assert main(argv + ["--fps", "0"]) == 2
     assert "--fps" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_camera_sensor_draws_its_detection_into_the_video(tmp_path):
+    """With --sensor camera the detected circle is drawn (green, a colour the scene lacks)."""
+    video, out = tmp_path / "cam.mp4", tmp_path / "cam.json"
+    argv = ["episode", "--duration", "0.5", "--sensor", "camera", "--video", str(video),
+            "--fps", "10", "--json", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    keys = ("phi_est_rms_rad", "phidot_est_rms_rad_s", "detection_rms_rad", "detection_bias_rad",
+            "frames", "camera_rate_hz", "latency_s", "cpu_s_per_sim_s")  # fmt: skip
+    assert all(key in data for key in keys)
+    assert data["frames"] == 30 and data["detection_rms_rad"] < 2e-3
+    cap = cv2.VideoCapture(str(video))
+    ok, frame = cap.read()
+    cap.release()
+    assert ok
+    b, g, r = (frame[..., i].astype(int) for i in range(3))
+    assert np.count_nonzero((g > 180) & (r < 90) & (b < 90)) > 20

@@ -1,0 +1,64 @@
+"""Columns tabulated over one period on a uniform grid, with a float fast path for one abscissa.
+
+A periodic :class:`scipy.interpolate.CubicSpline` evaluates many points well, but for one point
+its per-call overhead costs more than the arithmetic. :meth:`PeriodicTable.row` reads the
+spline's own piecewise-cubic coefficients on the uniform grid instead (one row lookup and one
+small matrix-vector product), which is what the per-step hot paths (the transverse controller,
+the ball estimator) need. Both give the same numbers to rounding.
+
+Example
+-------
+>>> import numpy as np
+>>> x = np.linspace(0.0, 2 * np.pi, 65)
+>>> table = PeriodicTable(0.0, 2 * np.pi, np.column_stack([np.sin(x), np.cos(x)]))
+>>> bool(np.allclose(table.row(1.0), table(np.array(1.0)), atol=1e-14))
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicSpline
+
+__all__ = ["PeriodicTable"]
+
+Array = NDArray[np.float64]
+
+
+class PeriodicTable:
+    """Periodic cubic spline of ``k`` columns sampled on a uniform grid.
+
+    Parameters
+    ----------
+    x0 : float
+        Abscissa of the first sample.
+    period : float
+        Length of one period (> 0).
+    values : ndarray, shape (n + 1, k)
+        Samples at ``x0 + period * i / n``, i = 0..n; the last row is replaced by the first (the
+        table closes on itself).
+    """
+
+    def __init__(self, x0: float, period: float, values: ArrayLike) -> None:
+        table = np.array(values, dtype=float)
+        if table.ndim != 2 or table.shape[0] < 3 or not period > 0:
+            raise ValueError("PeriodicTable: need values of shape (n + 1, k), n >= 2, period > 0")
+        table[-1] = table[0]
+        n = table.shape[0] - 1
+        self.x0, self.period = float(x0), float(period)
+        self.spline = CubicSpline(np.linspace(0.0, period, n + 1), table, bc_type="periodic")
+        self._coef = np.ascontiguousarray(np.moveaxis(self.spline.c, 0, 2))  # (n, k, 4)
+        self._h = period / n
+        self._n = n
+
+    def __call__(self, x: ArrayLike) -> Array:
+        """The columns at ``x`` (any shape S), shape ``S + (k,)``."""
+        return self.spline(np.mod(np.asarray(x, dtype=float) - self.x0, self.period))
+
+    def row(self, x: float) -> list[float]:
+        """The columns at one abscissa, as Python floats."""
+        r = (x - self.x0) % self.period
+        i = min(int(r / self._h), self._n - 1)
+        t = r - i * self._h
+        return self._coef[i].dot((t * t * t, t * t, t, 1.0)).tolist()

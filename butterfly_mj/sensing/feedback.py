@@ -1,0 +1,140 @@
+"""Output feedback as on the real robot: the encoder for the plates, delayed frames for the ball.
+
+:class:`EstimatedFeedback` wraps a state-feedback controller. At every control step it reads theta
+and theta' (the encoder: exact here), advances the :class:`~butterfly_mj.sensing.ekf.BallEKF`
+over the last period with the encoder readings at both of its ends and the torque it held, asks
+the frame source whether a frame is exposed now, fuses the frames whose latency has elapsed at
+their exposure time, and applies the controller to (theta, phi_hat, theta', phi'_hat). The true
+ball state it is handed goes only to the frame source (which is the camera: a rendered image or
+the :class:`~butterfly_mj.sensing.camera_model.ModelledCamera`) and to the error log.
+
+A frame source has ``exposes(step) -> bool``, ``measure(...)`` (see :class:`FrameSource`) and
+``delay_steps``.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.sensing.ekf import BallEKF
+
+__all__ = ["FrameSource", "EstimatedFeedback"]
+
+Array = NDArray[np.float64]
+
+
+class FrameSource(Protocol):
+    delay_steps: int
+
+    def exposes(self, step: int) -> bool: ...
+
+    def measure_state(self, state: Array, phi_near: float) -> float | None:
+        """phi [rad] seen in a frame of the true ``state`` (unwrapped near ``phi_near``), or
+        None when the ball is not found."""
+
+
+class EstimatedFeedback:
+    """A controller seeing the ball through delayed frames (see the module docstring).
+
+    Parameters
+    ----------
+    controller : callable
+        ``controller(state) -> torque`` on (theta, phi, theta', phi').
+    estimator : BallEKF
+    source : FrameSource
+    compensate : bool
+        Fuse each frame at its exposure time (True) or as if it were current.
+    torque_limit : float, optional
+        The plant's torque limit [N m], so that the estimator propagates with the torque applied.
+    """
+
+    def __init__(
+        self,
+        controller,
+        estimator: BallEKF,
+        source: FrameSource,
+        *,
+        compensate: bool = True,
+        torque_limit: float | None = None,
+        velocity_lag_s: float = 0.0,
+        describe: dict[str, Any] | None = None,
+    ) -> None:
+        self.controller, self.estimator, self.source = controller, estimator, source
+        self.compensate, self.torque_limit = compensate, torque_limit
+        self.velocity_lag_s = velocity_lag_s
+        self._pending: collections.deque = collections.deque()
+        self._step = 0
+        self._enc: tuple[float, float] | None = None
+        self._u = 0.0
+        self.frames = self.misses = 0
+        self.errors: list[tuple[float, float, float]] = []  # (step, phi err, phi' err)
+        self.detections: list[tuple[int, float, float]] = []  # (step exposed, phi seen, phi true)
+        self.transverse = getattr(controller, "transverse", None)
+        self._describe = {
+            **(describe or {}),
+            "compensate": compensate,
+            "controller": getattr(controller, "describe", lambda: None)(),
+        }
+
+    def describe(self) -> dict[str, Any]:
+        return self._describe
+
+    def _frame(self, state: Array) -> None:
+        phi = self.source.measure_state(state, self.estimator.phi)
+        self.frames += 1
+        if phi is None:
+            self.misses += 1
+            return
+        self.detections.append((self._step, phi, float(state[1])))
+        self._pending.append((self._step + self.source.delay_steps, self._step, phi))
+
+    def __call__(self, state: Array) -> float:
+        theta, phi_true, dtheta, dphi_true = (float(v) for v in state)
+        enc = (theta, dtheta)
+        ekf = self.estimator
+        if self._enc is None:  # the first frame initialises the ball, assumed at rest
+            phi0 = self.source.measure_state(state, phi_true)
+            if phi0 is None:
+                raise UserInputError("camera: the ball is not visible in the first frame")
+            ekf.reset(phi0, 0.0)
+            self.source.exposes(0)
+            self.frames += 1
+        else:
+            ekf.predict(self._enc, enc, self._u)
+            if self.source.exposes(self._step):
+                self._frame(state)
+        while self._pending and self._pending[0][0] <= self._step:
+            _, exposed, phi = self._pending.popleft()
+            ekf.update(phi, steps_ago=self._step - exposed if self.compensate else 0)
+        dphi = ekf.dphi
+        if self.velocity_lag_s:
+            dphi -= self.velocity_lag_s * ekf.acceleration(theta, ekf.phi, dtheta, dphi, self._u)
+        self.errors.append((self._step, ekf.phi - phi_true, dphi - dphi_true))
+        u = float(self.controller(np.array([theta, ekf.phi, dtheta, dphi])))
+        if self.torque_limit is not None:
+            u = min(max(u, -self.torque_limit), self.torque_limit)
+        self._enc, self._u = enc, u
+        self._step += 1
+        return u
+
+    def statistics(self, *, settle_steps: int = 0) -> dict[str, float | int]:
+        """Estimate and detection errors after ``settle_steps`` control steps [rad, rad/s]."""
+        err = np.array(self.errors, dtype=float).reshape(-1, 3)
+        late = err[err[:, 0] >= settle_steps]
+        det = np.array(self.detections, dtype=float).reshape(-1, 3)
+        det_err = det[:, 1] - det[:, 2] if len(det) else np.zeros(0)
+        rms = lambda v: float(math.sqrt(np.mean(v**2))) if len(v) else float("nan")  # noqa: E731
+        return {
+            "phi_est_rms_rad": rms(late[:, 1]),
+            "phidot_est_rms_rad_s": rms(late[:, 2]),
+            "detection_rms_rad": rms(det_err),
+            "detection_bias_rad": float(np.mean(det_err)) if len(det_err) else float("nan"),
+            "frames": self.frames,
+            "frames_missed": self.misses,
+        }

@@ -1,0 +1,60 @@
+"""The camera in the loop on the designed orbit, from rest: the estimator against full state
+feedback, and the rendered camera (slow)."""
+
+import pytest
+
+from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.sensing.camera_model import CameraModel
+from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
+
+
+def _run(params, orbit, controller, seconds, **sensor):
+    camera = sensor.pop("camera", None)
+    config = EpisodeConfig(duration=seconds)
+    return run_mujoco_episode(params, orbit, controller, config, start="rest",
+                              sensor=SensorSettings(**sensor), camera=camera)[0]  # fmt: skip
+
+
+def test_true_phi_at_60_hz_and_8_ms_through_the_estimator_nearly_matches_full_state(
+    params, designed, controller
+):
+    """The camera issue's timing check. The loop before it (the predictor paired the new plate
+    angle with the old ball angle; an alpha-beta tracker) ended at 0.10 with contact glitches.
+    Measured: full state 0.00159, camera model 0.00181 (+14 %): the estimator's phi' follows
+    the derivative of the phi samples, which in MuJoCo leads its own velocity by half a physics
+    step times phi'' (compensated, see EstimatedFeedback.velocity_lag_s); the rest, 4e-5 rad/s
+    rms, is the analytic model against MuJoCo's soft contact."""
+    full = _run(params, designed, controller, 30.0)
+    est = _run(params, designed, controller, 30.0, sensor="camera-model",
+               camera=CameraModel(rate_hz=60, delay_s=0.008, noise_rad=0.0))  # fmt: skip
+    assert est["verdict"] == "attracted" and est["contact_drops"] == 0
+    assert est["transverse_norm_last_period"] <= 0.01  # the issue's bar
+    assert est["transverse_norm_last_period"] <= 1.2 * full["transverse_norm_last_period"]
+    assert est["phi_est_rms_rad"] < 1e-5 and est["frames"] == 1800
+    assert est["latency_s"] == 0.008 and est["camera_rate_hz"] == 60
+
+
+def test_an_uncompensated_latency_costs_more_than_a_compensated_one(params, designed, controller):
+    kw = {"rate_hz": 60, "delay_s": 0.03, "noise_rad": 0.0}
+    good = _run(params, designed, controller, 20.0, sensor="camera-model", camera=CameraModel(**kw))
+    bad = _run(params, designed, controller, 20.0, sensor="camera-model",
+               camera=CameraModel(**kw, uncompensated=True))  # fmt: skip
+    assert good["transverse_norm_last_period"] < 0.5 * bad["transverse_norm_last_period"]
+
+
+@pytest.mark.slow
+def test_the_rendered_camera_holds_the_orbit_for_a_minute(params, designed, controller):
+    s = _run(params, designed, controller, 60.0, sensor="camera", camera=CameraModel())
+    assert s["terminated_reason"] is None and not s["lost_contact"]
+    assert s["transverse_norm_last_period"] <= 0.10
+    assert s["detection_rms_rad"] <= 1e-3 and abs(s["detection_bias_rad"]) <= 0.2e-3
+    assert s["cpu_s_per_sim_s"] > 0
+
+
+@pytest.mark.slow
+def test_a_finer_faster_camera_holds_it_tighter(params, designed, controller):
+    """1280 x 960 at 180 Hz (measured: 0.040, 7 CPU s per simulated s)."""
+    s = _run(params, designed, controller, 60.0, sensor="camera", camera_size=(1280, 960),
+             camera=CameraModel(rate_hz=180))  # fmt: skip
+    assert s["terminated_reason"] is None and not s["lost_contact"]
+    assert s["transverse_norm_last_period"] <= 0.05
