@@ -59,6 +59,11 @@ class BallEKF:
         Standard deviation of one phi measurement [rad] (> 0).
     accel_psd : float
         Spectral density of the white disturbance on phi'' [(rad/s^2)^2 s].
+    bias_psd, bias_sigma : float
+        A third state, a slowly wandering bias of the model's phi'' (the analytic model against
+        the plant: soft contact, unmodelled losses): the spectral density of its random walk
+        [(rad/s^2)^2 / s] and its initial standard deviation [rad/s^2]; 0 and 0 (the default)
+        make it the two-state filter.
     history : int
         Control periods of history kept for late frames (the longest delay it can fuse).
     geometry : RimGeometry, optional
@@ -71,12 +76,16 @@ class BallEKF:
         dt: float,
         sigma_phi: float,
         accel_psd: float = 0.005,
+        bias_psd: float = 0.0,
+        bias_sigma: float = 0.0,
         history: int = 256,
         geometry: RimGeometry | None = None,
     ) -> None:
-        if not (dt > 0 and sigma_phi > 0 and accel_psd >= 0 and history >= 1):
+        if not (dt > 0 and sigma_phi > 0 and min(accel_psd, bias_psd, bias_sigma) >= 0
+                and history >= 1):  # fmt: skip
             raise UserInputError(
-                "estimator: need dt > 0, sigma_phi > 0, accel_psd >= 0 and history >= 1"
+                "estimator: need dt > 0, sigma_phi > 0, accel_psd, bias_psd, bias_sigma >= 0"
+                " and history >= 1"
             )
         geometry = geometry or RimGeometry.from_params(params)
         grid = np.linspace(0.0, TWO_PI, 4097)
@@ -86,12 +95,13 @@ class BallEKF:
         self._k = InertiaConstants.of(params)
         self.dt, self.R = dt, sigma_phi**2
         q = accel_psd / dt
-        g0, g1 = 0.5 * dt * dt, dt
-        self._Q = (q * g0 * g0, q * g0 * g1, q * g1 * g1)
-        # (state after the step, covariance after it, inputs of the step) for each past step
+        g = np.array([0.5 * dt * dt, dt, 0.0])
+        self._Q = q * np.outer(g, g)
+        self._Q[2, 2] = bias_psd * dt
+        self._bias0 = bias_sigma**2
+        # (state before the step, its covariance, inputs of the step) for each past step
         self._past: collections.deque = collections.deque(maxlen=history)
-        self.x = (0.0, 0.0)
-        self.P = (1.0, 0.0, 1.0)  # (P11, P12, P22)
+        self.reset(0.0, 0.0, (1.0, 0.0, 1.0))
 
     # --- the model -----------------------------------------------------------------------------
     def acceleration(self, theta: float, phi: float, dtheta: float, dphi: float, u: float) -> float:
@@ -101,52 +111,50 @@ class BallEKF:
         )
         return a_phi + b_phi * u
 
-    def _step(self, x, enc0, enc1, u) -> tuple[float, float]:
+    def _step(self, s, enc0, enc1, u) -> tuple[float, float, float]:
         """Heun's rule over one period, encoder readings enc0 = (theta, theta') at its start and
-        enc1 at its end, torque u held."""
+        enc1 at its end, torque u held; s = (phi, phi', acceleration bias)."""
         dt = self.dt
-        phi, dphi = x
-        a0 = self.acceleration(enc0[0], phi, enc0[1], dphi, u)
+        phi, dphi, bias = s
+        a0 = self.acceleration(enc0[0], phi, enc0[1], dphi, u) + bias
         end = (phi + dt * dphi + 0.5 * dt * dt * a0, dphi + dt * a0)
-        a1 = self.acceleration(enc1[0], end[0], enc1[1], end[1], u)
-        return phi + dt * dphi + dt * dt * (2.0 * a0 + a1) / 6.0, dphi + 0.5 * dt * (a0 + a1)
+        a1 = self.acceleration(enc1[0], end[0], enc1[1], end[1], u) + bias
+        return (
+            phi + dt * dphi + dt * dt * (2.0 * a0 + a1) / 6.0,
+            dphi + 0.5 * dt * (a0 + a1),
+            bias,
+        )
 
-    def _propagate(self, x, P, enc0, enc1, u):
+    def _propagate(self, s, P, enc0, enc1, u):
         """(state, covariance) one period later."""
-        new = self._step(x, enc0, enc1, u)
+        new = self._step(s, enc0, enc1, u)
         dt = self.dt
         # Jacobian of the step by finite differences of the acceleration at the start (the
         # covariance needs first order only).
-        a = self.acceleration(enc0[0], x[0], enc0[1], x[1], u)
-        a_phi = (self.acceleration(enc0[0], x[0] + _EPS_PHI, enc0[1], x[1], u) - a) / _EPS_PHI
-        a_dphi = (self.acceleration(enc0[0], x[0], enc0[1], x[1] + _EPS_DPHI, u) - a) / _EPS_DPHI
+        a = self.acceleration(enc0[0], s[0], enc0[1], s[1], u)
+        a_phi = (self.acceleration(enc0[0], s[0] + _EPS_PHI, enc0[1], s[1], u) - a) / _EPS_PHI
+        a_dphi = (self.acceleration(enc0[0], s[0], enc0[1], s[1] + _EPS_DPHI, u) - a) / _EPS_DPHI
         h = 0.5 * dt * dt
-        f11, f12, f21, f22 = 1.0 + h * a_phi, dt + h * a_dphi, dt * a_phi, 1.0 + dt * a_dphi
-        p11, p12, p22 = P
-        # F P F^T + Q, written out for the 2 x 2 case
-        m11, m12 = f11 * p11 + f12 * p12, f11 * p12 + f12 * p22
-        m21, m22 = f21 * p11 + f22 * p12, f21 * p12 + f22 * p22
-        q11, q12, q22 = self._Q
-        cov = (
-            m11 * f11 + m12 * f12 + q11,
-            m11 * f21 + m12 * f22 + q12,
-            m21 * f21 + m22 * f22 + q22,
-        )
-        return new, cov
+        F = np.array(
+            [[1.0 + h * a_phi, dt + h * a_dphi, h], [dt * a_phi, 1.0 + dt * a_dphi, dt],
+             [0.0, 0.0, 1.0]]
+        )  # fmt: skip
+        return new, F @ P @ F.T + self._Q
 
     # --- the filter ----------------------------------------------------------------------------
     def reset(self, phi: float, dphi: float, P: tuple[float, float, float] | None = None) -> None:
         """Start from (phi, phi') with covariance ``P = (P11, P12, P22)`` (default: the frame
-        noise on phi, 1 (rad/s)^2 on phi')."""
-        self.x = (float(phi), float(dphi))
-        self.P = P if P is not None else (self.R, 0.0, 1.0)
+        noise on phi, 1 (rad/s)^2 on phi'), no acceleration bias."""
+        p11, p12, p22 = P if P is not None else (self.R, 0.0, 1.0)
+        self._s = (float(phi), float(dphi), 0.0)
+        self._P = np.array([[p11, p12, 0.0], [p12, p22, 0.0], [0.0, 0.0, self._bias0]])
         self._past.clear()
 
     def predict(self, enc0: tuple[float, float], enc1: tuple[float, float], u: float) -> None:
         """Advance one control period: encoder (theta, theta') at its start and its end [rad,
         rad/s], torque u held over it [N m]."""
-        self._past.append((self.x, self.P, enc0, enc1, u))
-        self.x, self.P = self._propagate(self.x, self.P, enc0, enc1, u)
+        self._past.append((self._s, self._P, enc0, enc1, u))
+        self._s, self._P = self._propagate(self._s, self._P, enc0, enc1, u)
 
     def update(self, phi_measured: float, *, steps_ago: int = 0) -> float:
         """Fuse a phi measurement [rad] of the state ``steps_ago`` control periods before now;
@@ -156,24 +164,35 @@ class BallEKF:
                 f"estimator: a frame {steps_ago} periods old is older than the history kept"
                 f" ({self._past.maxlen} periods)"
             )
-        if steps_ago == 0:
-            x, P = self.x, self.P
-        else:
-            x, P = self._past[-steps_ago][:2]
-        p11, p12, p22 = P
-        innovation = phi_measured - x[0]
-        s = p11 + self.R
-        k1, k2 = p11 / s, p12 / s
-        x = (x[0] + k1 * innovation, x[1] + k2 * innovation)
-        P = ((1 - k1) * p11, (1 - k1) * p12, p22 - k2 * p12)
+        s, P = (self._s, self._P) if steps_ago == 0 else self._past[-steps_ago][:2]
+        innovation = phi_measured - s[0]
+        gain = P[:, 0] / (P[0, 0] + self.R)
+        g0, g1, g2 = gain.tolist()
+        s = (s[0] + g0 * innovation, s[1] + g1 * innovation, s[2] + g2 * innovation)
+        P = P - np.outer(gain, P[0])
         # re-propagate to now through the stored inputs, rewriting the history
         n = len(self._past)
         for i in range(n - steps_ago, n):
             _, _, enc0, enc1, u = self._past[i]
-            self._past[i] = (x, P, enc0, enc1, u)
-            x, P = self._propagate(x, P, enc0, enc1, u)
-        self.x, self.P = x, P
+            self._past[i] = (s, P, enc0, enc1, u)
+            s, P = self._propagate(s, P, enc0, enc1, u)
+        self._s, self._P = s, P
         return innovation
+
+    @property
+    def x(self) -> tuple[float, float]:
+        """The estimate (phi, phi') [rad, rad/s]."""
+        return self._s[:2]
+
+    @property
+    def P(self) -> tuple[float, float, float]:
+        """Its covariance (P11, P12, P22)."""
+        return float(self._P[0, 0]), float(self._P[0, 1]), float(self._P[1, 1])
+
+    @property
+    def bias(self) -> float:
+        """The estimated acceleration bias [rad/s^2] (the model's error)."""
+        return self._s[2]
 
     @property
     def phi(self) -> float:

@@ -32,7 +32,9 @@ def _truth_and_filter(params, geometry, seed, *, delay_steps=8, frame_every=17, 
     frames, errors, covs = [], [], []
     for k in range(steps):
         enc0, enc1 = _plates(k), _plates(k + 1)
-        x = np.array(truth._step(tuple(x), enc0, enc1, 0.0)) + G * rng.normal(0, np.sqrt(q))
+        x = np.array(truth._step((x[0], x[1], 0.0), enc0, enc1, 0.0)[:2]) + G * rng.normal(
+            0, np.sqrt(q)
+        )
         ekf.predict(enc0, enc1, 0.0)
         if (k + 1) % frame_every == 0:
             frames.append((k + 1 + delay_steps, k + 1, x[0] + rng.normal(0, sigma)))
@@ -97,3 +99,27 @@ def test_refusals(params, geometry):
     f.predict((0.0, 0.0), (0.0, 0.0), 0.0)
     with pytest.raises(UserInputError, match="older than the history"):
         f.update(0.0, steps_ago=9)
+
+
+def test_the_bias_state_learns_a_constant_model_error(params, geometry):
+    """A plant whose phi'' is the model's plus 0.5 rad/s^2: the three-state filter finds the
+    offset and tracks phi' better than the two-state one."""
+    truth = BallEKF(params, dt=DT, sigma_phi=1e-4, geometry=geometry)
+    plain = BallEKF(params, dt=DT, sigma_phi=1e-4, geometry=geometry)
+    biased = BallEKF(params, dt=DT, sigma_phi=1e-4, geometry=geometry, bias_psd=1e-4,
+                     bias_sigma=1.0)  # fmt: skip
+    rng = np.random.default_rng(1)
+    x = (0.3, 0.0, 0.5)
+    for f in (plain, biased):
+        f.reset(0.3, 0.0)
+    err = {"plain": [], "biased": []}
+    for k in range(4000):
+        x = truth._step(x, _plates(k), _plates(k + 1), 0.0)
+        for name, f in (("plain", plain), ("biased", biased)):
+            f.predict(_plates(k), _plates(k + 1), 0.0)
+            if (k + 1) % 17 == 0:
+                f.update(x[0] + rng.normal(0, 1e-4), steps_ago=0)
+            err[name].append(f.dphi - x[1])
+    assert abs(biased.bias - 0.5) < 0.05
+    rms = {n: np.sqrt(np.mean(np.square(e[2000:]))) for n, e in err.items()}
+    assert rms["biased"] < 0.5 * rms["plain"]

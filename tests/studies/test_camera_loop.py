@@ -23,7 +23,9 @@ def test_true_phi_at_60_hz_and_8_ms_through_the_estimator_nearly_matches_full_st
     Measured: full state 0.00159, camera model 0.00181 (+14 %): the estimator's phi' follows
     the derivative of the phi samples, which in MuJoCo leads its own velocity by half a physics
     step times phi'' (compensated, see EstimatedFeedback.velocity_lag_s); the rest, 4e-5 rad/s
-    rms, is the analytic model against MuJoCo's soft contact."""
+    rms and slow, stays with phi measured exactly at every control step and with the estimator's
+    acceleration-bias state, so it lies between phi's positions and the phi' the full-state loop
+    reads (MuJoCo's velocity projected on the rim), not in the estimator."""
     full = _run(params, designed, controller, 30.0)
     est = _run(params, designed, controller, 30.0, sensor="camera-model",
                camera=CameraModel(rate_hz=60, delay_s=0.008, noise_rad=0.0))  # fmt: skip
