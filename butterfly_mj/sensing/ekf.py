@@ -114,24 +114,25 @@ class BallEKF:
     def _step(self, s, enc0, enc1, u) -> tuple[float, float, float]:
         """Heun's rule over one period, encoder readings enc0 = (theta, theta') at its start and
         enc1 at its end, torque u held; s = (phi, phi', acceleration bias)."""
+        return self._heun(s, enc0, enc1, u)[0]
+
+    def _heun(self, s, enc0, enc1, u) -> tuple[tuple[float, float, float], float]:
+        """:meth:`_step` and the model's phi'' at the start (the Jacobian needs it too)."""
         dt = self.dt
         phi, dphi, bias = s
-        a0 = self.acceleration(enc0[0], phi, enc0[1], dphi, u) + bias
+        a_start = self.acceleration(enc0[0], phi, enc0[1], dphi, u)
+        a0 = a_start + bias
         end = (phi + dt * dphi + 0.5 * dt * dt * a0, dphi + dt * a0)
         a1 = self.acceleration(enc1[0], end[0], enc1[1], end[1], u) + bias
-        return (
-            phi + dt * dphi + dt * dt * (2.0 * a0 + a1) / 6.0,
-            dphi + 0.5 * dt * (a0 + a1),
-            bias,
-        )
+        new = (phi + dt * dphi + dt * dt * (2.0 * a0 + a1) / 6.0, dphi + 0.5 * dt * (a0 + a1), bias)
+        return new, a_start
 
     def _propagate(self, s, P, enc0, enc1, u):
         """(state, covariance) one period later."""
-        new = self._step(s, enc0, enc1, u)
+        new, a = self._heun(s, enc0, enc1, u)
         dt = self.dt
         # Jacobian of the step by finite differences of the acceleration at the start (the
         # covariance needs first order only).
-        a = self.acceleration(enc0[0], s[0], enc0[1], s[1], u)
         a_phi = (self.acceleration(enc0[0], s[0] + _EPS_PHI, enc0[1], s[1], u) - a) / _EPS_PHI
         a_dphi = (self.acceleration(enc0[0], s[0], enc0[1], s[1] + _EPS_DPHI, u) - a) / _EPS_DPHI
         h = 0.5 * dt * dt

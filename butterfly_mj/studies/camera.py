@@ -36,8 +36,6 @@ __all__ = ["calibrate", "calibrate_report", "budget_runs", "budget", "budget_rep
 def calibrate(params, orbit, controller, *, rate_hz: float = 60.0, size=(640, 480),
               duration: float | None = None) -> dict[str, Any]:  # fmt: skip
     """Detector error statistics along the orbit (see the module docstring)."""
-    import mujoco
-
     from butterfly_mj.mujoco.camera import BallCamera, phi_in_plate_frame
     from butterfly_mj.mujoco.episode import run_episode
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
@@ -49,7 +47,6 @@ def calibrate(params, orbit, controller, *, rate_hz: float = 60.0, size=(640, 48
     lost = [0]
 
     def frame(sim, t, state):
-        mujoco.mj_kinematics(sim.model, sim.data)
         found = cam.locate(cam.image(sim.data))
         if found is None:
             lost[0] += 1

@@ -33,7 +33,7 @@ from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.planning.orbit import PeriodicOrbit
-from butterfly_mj.sensing.camera_model import CameraModel, ModelledCamera
+from butterfly_mj.sensing.camera_model import CameraModel, ModelledCamera, with_calibration
 from butterfly_mj.studies.closed_loop import start_state
 
 __all__ = [
@@ -154,8 +154,7 @@ def run_mujoco_episode(
     sim = ButterflyMujoco.from_params(params)
     x0 = start_state(orbit, start)
     if camera is None:
-        camera = (CameraModel.from_file(sensor.camera_calibration, seed=config.seed)
-                  if sensor.camera_calibration else CameraModel(seed=config.seed))  # fmt: skip
+        camera = with_calibration(CameraModel(seed=config.seed), sensor.camera_calibration)
     wrapped, rendered = sensing_controller(params, sim, controller, sensor, camera, config)
     meta = {"orbit": orbit_metadata(orbit), **(metadata or {})}
     run = {"progress": progress, "metadata": meta, "period_s": orbit.period}

@@ -1,6 +1,5 @@
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -55,4 +54,3 @@ def test_a_frame_shows_the_state_after_the_step_not_before(sim):
 def test_camera_refuses_a_camera_not_looking_down(sim):
     with pytest.raises(UserInputError, match="camera"):
         BallCamera(sim.model, camera="oblique")
-    assert mujoco.mj_version() > 0
