@@ -25,8 +25,10 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import check_log_stem, check_output_dir, check_output_file
 
-__all__ = ["setting", "check", "flag_of", "add_options", "add_option", "from_args"]
+__all__ = ["setting", "check", "flag_of", "add_options", "add_option", "from_args", "size",
+           "out_file", "out_dir", "log_stem"]  # fmt: skip
 
 
 def _declaration(
@@ -156,3 +158,39 @@ def from_args(cls: Any, args: argparse.Namespace, **changes: Any) -> Any:
     """An instance of ``cls`` from the parsed options of its declared fields (and ``changes``)."""
     values = {n: getattr(args, n) for n in _declared(cls) if hasattr(args, n)}
     return cls(**{**values, **changes})
+
+
+# argparse types beyond a field's kind: refused at parse time, the message naming the flag.
+
+
+def size(text: str) -> tuple[int, int]:
+    """An argparse type for an image size WIDTHxHEIGHT, 16x16 to 1280x960 px."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 1280 and 16 <= h <= 960):
+        raise argparse.ArgumentTypeError(f"{text}: between 16x16 and 1280x960 px")
+    return w, h
+
+
+def _argtype(check: Callable[..., Any], *rule: Any, name: str = "path") -> Callable[[str], Any]:
+    """An argparse type from an :mod:`butterfly_mj.io` output check."""
+
+    def convert(text: str) -> Any:
+        try:
+            return check(text, *rule)
+        except UserInputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = name
+    return convert
+
+
+def out_file(*suffixes: str) -> Callable[[str], Any]:
+    """An argparse type for an output file with one of ``suffixes`` (its folder writable)."""
+    return _argtype(check_output_file, suffixes, name="file")
+
+
+out_dir = _argtype(check_output_dir, name="folder")
+log_stem = _argtype(check_log_stem, name="stem")

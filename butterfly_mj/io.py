@@ -272,6 +272,32 @@ class Report:
     #: Summary entries left to the JSON (too long for a terminal).
     LONG = ("params", "details", "table", "calibration", "camera")
 
+    def publish(
+        self,
+        *,
+        json_path: Path | None = None,
+        plot_dir: Path | None = None,
+        log_stem: Path | None = None,
+        out: Outputs | None = None,
+        quiet: bool = False,
+    ) -> list[Path]:
+        """Print the report (unless ``quiet``) and publish the summary as ``json_path``, every
+        figure into the folder ``plot_dir`` and the log as ``log_stem``, together or not at all
+        (in ``out`` when the caller already staged files there); the paths written."""
+        if not quiet:
+            print(self.text())
+        with out or Outputs() as staged:
+            if json_path:
+                staged.json(json_path, self.summary)
+            for name, draw in self.figures.items() if plot_dir else ():
+                staged.figure(Path(plot_dir) / name, draw(), dpi=120)
+            if log_stem and self.log is not None:
+                self.log(staged, Path(log_stem))
+            written = staged.commit()
+        for path in written:
+            print(f"  wrote {path}")
+        return written
+
     def text(self) -> str:
         """The title and one line per summary entry, as the command line prints them."""
         width = max((len(k) for k in self.summary), default=0)

@@ -107,8 +107,9 @@ def test_no_library_module_selects_a_matplotlib_backend():
 def test_the_cli_stays_thin():
     """The command line turns arguments into settings and calls the library: no function of it
     is longer than 80 lines (policy belongs in the library, where it is tested and reusable).
-    All of it stays under 700 lines: 597 after the restructuring, the camera commands and the
-    sensor options added 56 (their help texts are a third of that)."""
+    All of it stays under 600 lines (the architecture issue's bar): argparse types live with the
+    field declarations (:mod:`butterfly_mj.fields`), publishing a report with
+    :meth:`butterfly_mj.io.Report.publish`."""
     long, lines = [], 0
     for path in sorted((ROOT / "butterfly_mj" / "cli").glob("*.py")):
         lines += len(path.read_text().splitlines())
@@ -117,4 +118,4 @@ def test_the_cli_stays_thin():
                 if node.end_lineno - node.lineno + 1 > 80:
                     long.append(f"{path.name}:{node.name}")
     assert long == []
-    assert lines < 700
+    assert lines < 600

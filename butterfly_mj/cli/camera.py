@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from butterfly_mj.cli.engine import _bar, _engine_options, _setup
-from butterfly_mj.cli.options import add_outputs, command, deliver, size
-from butterfly_mj.fields import add_option
+from butterfly_mj.cli.options import add_outputs, command, deliver
+from butterfly_mj.fields import add_option, size
 
 __all__ = ["register"]
 

@@ -6,16 +6,8 @@ import argparse
 from pathlib import Path
 
 from butterfly_mj.cli.analytic import add_control, synthesize_from
-from butterfly_mj.cli.options import (
-    add_outputs,
-    add_vhc,
-    command,
-    deliver,
-    out_file,
-    params_from,
-    size,
-)
-from butterfly_mj.fields import add_option, add_options, from_args
+from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
+from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
 from butterfly_mj.io import Outputs, Report
 
 __all__ = ["register"]
@@ -156,14 +148,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print("demo: a 20 s closed-loop MuJoCo episode on the designed orbit with an offscreen video")
     made = not args.out.exists()
     args.out.mkdir(parents=True, exist_ok=True)  # the episode's --video needs the folder
-    argv = ["episode", "--duration", "20", "--robot", args.robot,
-            "--video", str(args.out / "demo.mp4"),
-            "--json", str(args.json or args.out / "demo.json"),
-            "--log", str(args.out / "demo_log")]  # fmt: skip
-    argv += ["--params", args.params] if args.params else []
-    argv += [item for p in args.param for item in ("--param", p)]
+    out = args.out
+    argv = ["episode", "--duration", "20", "--robot", args.robot, "--video", out / "demo.mp4",
+            "--json", args.json or out / "demo.json", "--log", out / "demo_log"]  # fmt: skip
+    argv += (["--params", args.params] if args.params else []) + [
+        item for p in args.param for item in ("--param", p)]  # fmt: skip
     try:
-        return cmd_episode(build_parser().parse_args(argv))
+        return cmd_episode(build_parser().parse_args(map(str, argv)))
     finally:
         if made and not any(args.out.iterdir()):
             args.out.rmdir()  # a failed demo leaves no trace

@@ -10,49 +10,11 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
-from pathlib import Path
-from typing import Any
 
-from butterfly_mj.errors import UserInputError
-from butterfly_mj.io import Outputs, Report, check_log_stem, check_output_dir, check_output_file
+from butterfly_mj.fields import add_options, from_args, log_stem, out_dir, out_file
+from butterfly_mj.io import Outputs, Report
 
-__all__ = [
-    "size", "out_file", "out_dir", "log_stem", "command", "add_outputs",
-    "add_vhc", "orbit_spec", "params_from", "deliver",
-]  # fmt: skip
-
-
-def size(text: str) -> tuple[int, int]:
-    """An argparse type for an image size WIDTHxHEIGHT, 16x16 to 1280x960 px."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
-    if not (16 <= w <= 1280 and 16 <= h <= 960):
-        raise argparse.ArgumentTypeError(f"{text}: between 16x16 and 1280x960 px")
-    return w, h
-
-
-def _argtype(check: Callable[..., Path], *rule: Any, name: str = "path") -> Callable[[str], Path]:
-    """An argparse type from an :mod:`butterfly_mj.io` output check (refused at parse time)."""
-
-    def convert(text: str) -> Path:
-        try:
-            return check(text, *rule)
-        except UserInputError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-
-    convert.__name__ = name
-    return convert
-
-
-def out_file(*suffixes: str) -> Callable[[str], Path]:
-    """An argparse type for an output file with one of ``suffixes``."""
-    return _argtype(check_output_file, suffixes, name="file")
-
-
-out_dir = _argtype(check_output_dir, name="folder")
-log_stem = _argtype(check_log_stem, name="stem")
+__all__ = ["command", "add_outputs", "add_vhc", "orbit_spec", "params_from", "deliver"]
 
 
 def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argparse.ArgumentParser:
@@ -99,14 +61,12 @@ def add_outputs(p: argparse.ArgumentParser, *, plot: bool = True, log: str | Non
 
 
 def add_vhc(p: argparse.ArgumentParser) -> None:
-    from butterfly_mj.fields import add_options
     from butterfly_mj.planning.presets import OrbitSpec
 
     add_options(p.add_argument_group("orbit"), OrbitSpec)
 
 
 def orbit_spec(args: argparse.Namespace):
-    from butterfly_mj.fields import from_args
     from butterfly_mj.planning.presets import OrbitSpec
 
     return from_args(OrbitSpec, args)
@@ -115,18 +75,8 @@ def orbit_spec(args: argparse.Namespace):
 def deliver(
     args: argparse.Namespace, report: Report, *, out: Outputs | None = None, quiet: bool = False
 ) -> int:
-    """Print a study's report, stage its --json, --plot and --log outputs and publish them all
-    (in ``out`` when the caller already staged files there); the report's exit code."""
-    if not quiet:
-        print(report.text())
-    with out or Outputs() as staged:
-        if getattr(args, "json", None):
-            staged.json(args.json, report.summary)
-        if getattr(args, "plot", None):
-            for name, draw in report.figures.items():
-                staged.figure(args.plot / name, draw(), dpi=120)
-        if getattr(args, "log", None) and report.log is not None:
-            report.log(staged, args.log)
-        for path in staged.commit():
-            print(f"  wrote {path}")
+    """Print a study's report and publish its --json, --plot and --log outputs (in ``out`` when
+    the caller already staged files there); the report's exit code."""
+    json, plot, log = (getattr(args, name, None) for name in ("json", "plot", "log"))
+    report.publish(json_path=json, plot_dir=plot, log_stem=log, out=out, quiet=quiet)
     return report.exit_code
