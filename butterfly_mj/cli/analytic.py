@@ -62,7 +62,7 @@ def cmd_design(args: argparse.Namespace) -> int:
 
     Grid search plus Nelder-Mead over the report's family and eq. 3.10's for the lowest max phi'
     subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
-    and a speed floor (about 2 minutes). --robust: the preset must meet them planned on every
+    and a speed floor (about 10 s). --robust: the preset must meet them planned on every
     corner of a parameter box (--box), the slowest such orbit wins."""
     from butterfly_mj.planning.design import DesignSettings, parse_box
     from butterfly_mj.planning.report import design_report

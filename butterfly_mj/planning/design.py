@@ -34,7 +34,6 @@ import dataclasses
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 from tqdm import tqdm
 
 from butterfly_mj.errors import UserInputError
@@ -275,7 +274,9 @@ def evaluate_candidate(
                 cand.reason = worst
                 return cand
             cand.worst = worst
-        orbit = plan_orbit(reduced, 0.0, phidot0, n_grid=n_grid)
+        # No time-integration cross-check: nothing below reads it, and it was 85 % of the
+        # search's time (the candidate is the quadrature's, identical either way).
+        orbit = plan_orbit(reduced, 0.0, phidot0, n_grid=n_grid, zero=zero, cross_check=False)
     except FeasibilityError as exc:
         cand.reason = str(exc).split(":")[0]
         return cand
@@ -356,6 +357,8 @@ def design_orbit(
         x0 = [best.a, best.b] if fam == "report" else [best.a]
         step = [0.02, 0.01] if fam == "report" else [0.005]
         simplex = np.vstack([x0] + [np.array(x0) + np.diag(step)[i] for i in range(len(x0))])
+        from scipy.optimize import minimize  # lazily: 0.3 s of import
+
         res = minimize(
             cost,
             x0,

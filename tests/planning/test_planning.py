@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 
 from butterfly_mj.cli import main
 from butterfly_mj.model.dynamics import GeneralizedModel
-from butterfly_mj.planning.design import DesignSettings, design_orbit
+from butterfly_mj.planning.design import DesignSettings, design_orbit, evaluate_candidate
 from butterfly_mj.planning.feasibility import invariance_torque, orbit_feasibility
 from butterfly_mj.planning.orbit import plan_orbit
 from butterfly_mj.planning.presets import PRESETS, make_vhc
@@ -164,7 +164,23 @@ def test_design_picks_the_lowest_admissible_level_and_meets_every_bound(params, 
     )
 
 
-@pytest.mark.slow
+def test_a_search_candidate_is_the_cross_checked_orbit(params, geometry):
+    """The search skips the time-integration cross-check only: the candidate's numbers are the
+    checked orbit's, whose time integration agrees with the quadrature."""
+    settings, p = DesignSettings(), PRESETS["designed"]
+    cand = evaluate_candidate(params, geometry, p.family, p.a, p.b, settings)
+    reduced = ReducedDynamics(params, make_vhc(p.family, p.a, p.b, geometry), geometry)
+    orbit = plan_orbit(reduced, 0.0, cand.phidot0, n_grid=settings.n_grid)
+    assert cand.feasible
+    assert (cand.period_s, cand.phidot_max, cand.separatrix_margin) == (
+        orbit.period,
+        orbit.phidot_max,
+        orbit.separatrix_margin,
+    )
+    assert orbit.period_time_integration == pytest.approx(orbit.period, rel=1e-8)
+    assert orbit.phidot_mismatch < 1e-6
+
+
 def test_cli_design_with_refinement(tmp_path):
     out = tmp_path / "design.json"
     argv = ["design", "--families", "surov2015", "--top", "3", "--no-progress", "--json", str(out)]
