@@ -62,3 +62,18 @@ def mj_model(params):
     from butterfly_mj.mujoco.files import load_model
 
     return load_model(params)
+
+
+@pytest.fixture(scope="session")
+def readme_command():
+    """``readme_command(start)``: the README's command starting with ``start``, as argv."""
+    import importlib.util
+    from pathlib import Path
+
+    # tests/ is not a package (pytest's importlib mode): load the README module by its path.
+    spec = importlib.util.spec_from_file_location(
+        "readme", Path(__file__).with_name("test_readme.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.readme_command

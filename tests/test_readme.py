@@ -1,6 +1,8 @@
 """The README's examples run as written: its Python block, and every `butterfly-mj` command of
 its command-line section with the exit code and the outcome its comment states. Commands the
-README times at 20 s or less run in `make test`; the longer ones are marked slow."""
+README times at 20 s or less run in `make test`; the longer ones are marked slow. A long command
+that a dedicated test runs as the README writes it (the ``readme_command`` fixture) and checks
+against its bars is not run a second time here: :data:`CHECKED_ELSEWHERE`."""
 
 import re
 import shlex
@@ -21,6 +23,20 @@ OUTCOMES = {
 }
 
 
+#: README commands run, as written, by the dedicated test named (which asserts more).
+CHECKED_ELSEWHERE = {
+    "validate-mujoco --json renders/vm.json": "studies/test_validate_mujoco.py",
+    "episode --sensor camera --start rest --duration 60": "studies/test_camera_loop.py",
+}
+
+
+def readme_command(start: str) -> list[str]:
+    """The argv (without ``butterfly-mj``) of the one README command that starts with ``start``."""
+    found = [c for c in (p.values[0] for p in _commands()) if c[13:].startswith(start)]
+    assert len(found) == 1, f"the README has {len(found)} commands starting {start!r}"
+    return shlex.split(found[0])[1:]
+
+
 def _commands():
     for lang, body in BLOCKS:
         if lang != "sh":
@@ -33,7 +49,11 @@ def _commands():
             assert timed, f"the README gives no time for: {line}"
             seconds = float(timed[1]) * (60 if timed[2] == "min" else 1)
             marks = [pytest.mark.slow] if seconds > 20 else []
-            yield pytest.param(command.strip(), comment, marks=marks, id=command.strip()[13:])
+            name = command.strip()[13:]
+            if name in CHECKED_ELSEWHERE:
+                why = f"run as written by tests/{CHECKED_ELSEWHERE[name]}"
+                marks = [*marks, pytest.mark.skip(reason=why)]
+            yield pytest.param(command.strip(), comment, marks=marks, id=name)
 
 
 def test_the_python_example_runs(tmp_path, monkeypatch, capsys):

@@ -89,9 +89,11 @@ class BallEKF:
             )
         geometry = geometry or RimGeometry.from_params(params)
         grid = np.linspace(0.0, TWO_PI, 4097)
-        self._geo = PeriodicTable(
-            0.0, TWO_PI, np.column_stack(geometry_columns(geometry.evaluate(grid)))
-        )
+        geo = geometry.evaluate(grid)
+        self._geo = PeriodicTable(0.0, TWO_PI, np.column_stack(geometry_columns(geo)))
+        # d ln|rho| / d phi: how fast the ball centre's distance from the hinge changes
+        slope = np.sum(geo.rho * geo.tau, axis=-1) * geo.ds / np.sum(geo.rho**2, axis=-1)
+        self._radius_slope = PeriodicTable(0.0, TWO_PI, slope[:, None])
         self._k = InertiaConstants.of(params)
         self.dt, self.R = dt, sigma_phi**2
         q = accel_psd / dt
@@ -110,6 +112,11 @@ class BallEKF:
             self._k, self._geo.row(phi), theta, dtheta, dphi, SCALAR
         )
         return a_phi + b_phi * u
+
+    def radius_slope(self, phi: float) -> float:
+        """d ln|rho| / d phi at ``phi``: the relative rate of change of the ball centre's
+        distance from the hinge along the rim [1/rad]."""
+        return self._radius_slope.row(phi)[0]
 
     def _step(self, s, enc0, enc1, u) -> tuple[float, float, float]:
         """Heun's rule over one period, encoder readings enc0 = (theta, theta') at its start and

@@ -30,17 +30,10 @@ def test_plot_draws_the_figures(tmp_path, argv, expected):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("argv", "expected"),
-    [
-        (["validate-mujoco"], ["validate_rolling.png"]),
-        (["crossval", "--no-progress"], ["crossval_forces.png"]),
-    ],
-    ids=["validate-mujoco", "crossval"],
-)
-def test_plot_of_the_long_checks(tmp_path, argv, expected):
-    assert main([*argv, "--plot", str(tmp_path)]) == 0
-    assert _figures(tmp_path) == expected
+def test_plot_of_crossval(tmp_path):
+    """(validate-mujoco's figure is checked with its bars, tests/studies/test_validate_mujoco.)"""
+    assert main(["crossval", "--no-progress", "--plot", str(tmp_path)]) == 0
+    assert _figures(tmp_path) == ["crossval_forces.png"]
 
 
 @pytest.mark.slow

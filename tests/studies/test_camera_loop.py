@@ -1,8 +1,11 @@
 """The camera in the loop on the designed orbit, from rest: the estimator against full state
 feedback, and the rendered camera (slow)."""
 
+import json
+
 import pytest
 
+from butterfly_mj.cli import main
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.sensing.camera_model import CameraModel
 from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
@@ -20,18 +23,14 @@ def test_true_phi_at_60_hz_and_8_ms_through_the_estimator_nearly_matches_full_st
 ):
     """The camera issue's timing check. The loop before it (the predictor paired the new plate
     angle with the old ball angle; an alpha-beta tracker) ended at 0.10 with contact glitches.
-    Measured: full state 0.00159, camera model 0.00181 (+14 %): the estimator's phi' follows
-    the derivative of the phi samples, which in MuJoCo leads its own velocity by half a physics
-    step times phi'' (compensated, see EstimatedFeedback.velocity_lag_s); the rest, 4e-5 rad/s
-    rms and slow, stays with phi measured exactly at every control step and with the estimator's
-    acceleration-bias state, so it lies between phi's positions and the phi' the full-state loop
-    reads (MuJoCo's velocity projected on the rim), not in the estimator."""
+    Measured: full state 0.00159, camera model 0.00162 (+2 %; +14 % before the estimate was
+    shifted onto MuJoCo's semi-implicit phi', EstimatedFeedback._position_lead)."""
     full = _run(params, designed, controller, 30.0)
     est = _run(params, designed, controller, 30.0, sensor="camera-model",
                camera=CameraModel(rate_hz=60, delay_s=0.008, noise_rad=0.0))  # fmt: skip
     assert est["verdict"] == "attracted" and est["contact_drops"] == 0
     assert est["transverse_norm_last_period"] <= 0.01  # the issue's bar
-    assert est["transverse_norm_last_period"] <= 1.2 * full["transverse_norm_last_period"]
+    assert est["transverse_norm_last_period"] <= 1.1 * full["transverse_norm_last_period"]
     assert est["phi_est_rms_rad"] < 1e-5 and est["frames"] == 1800
     assert est["latency_s"] == 0.008 and est["camera_rate_hz"] == 60
 
@@ -45,12 +44,17 @@ def test_an_uncompensated_latency_costs_more_than_a_compensated_one(params, desi
 
 
 @pytest.mark.slow
-def test_the_rendered_camera_holds_the_orbit_for_a_minute(params, designed, controller):
-    """640 x 480, 60 Hz, 8 ms. The last period's largest |x_perp| is the peak of a noise-driven
-    process: rendered 60 s runs measured 0.082, 0.101, 0.129, 0.142 (code revisions and
-    estimator settings that change the arithmetic at rounding level). The camera issue's 0.10 is
-    met only by some; this bound is what holds."""
-    s = _run(params, designed, controller, 60.0, sensor="camera", camera=CameraModel())
+def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_command):
+    """640 x 480, 60 Hz, 8 ms, run as the README writes it. The last period's largest |x_perp|
+    is the peak of a noise-driven process: rendered 60 s runs measured 0.082, 0.101, 0.129, 0.142
+    (code revisions and estimator settings that change the arithmetic at rounding level). The
+    camera issue's 0.10 is met only by some; this bound is what holds."""
+    out = tmp_path / "camera.json"
+    argv = readme_command("episode --sensor camera ")
+    assert argv[argv.index("--duration") + 1] == "60"
+    assert main([*argv, "--no-progress", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert (s["camera_rate_hz"], s["latency_s"], s["camera"]["image"]) == (60, 0.008, [640, 480])
     assert s["terminated_reason"] is None and not s["lost_contact"]
     assert s["transverse_norm_last_period"] <= 0.16
     assert s["detection_rms_rad"] <= 1e-3 and abs(s["detection_bias_rad"]) <= 0.2e-3
@@ -59,8 +63,9 @@ def test_the_rendered_camera_holds_the_orbit_for_a_minute(params, designed, cont
 
 @pytest.mark.slow
 def test_a_finer_faster_camera_holds_it_tighter(params, designed, controller):
-    """1280 x 960 at 180 Hz (measured: 0.040, 7 CPU s per simulated s)."""
-    s = _run(params, designed, controller, 60.0, sensor="camera", camera_size=(1280, 960),
+    """1280 x 960 at 180 Hz (measured over 60 s: 0.040-0.041, 7 CPU s per simulated s). The
+    test runs 30 s: the loop has converged from rest by 20 s, and a minute costs 7 minutes."""
+    s = _run(params, designed, controller, 30.0, sensor="camera", camera_size=(1280, 960),
              camera=CameraModel(rate_hz=180))  # fmt: skip
     assert s["terminated_reason"] is None and not s["lost_contact"]
     assert s["transverse_norm_last_period"] <= 0.05

@@ -6,10 +6,18 @@ from butterfly_mj.cli import main
 
 
 @pytest.mark.slow
-def test_validate_mujoco_meets_the_fidelity_bars(tmp_path):
-    """The issue's bars (uniform polygons lose ~4.7 %/s and fail them)."""
-    out = tmp_path / "v.json"
-    assert main(["validate-mujoco", "--json", str(out)]) == 0
+def test_validate_mujoco_meets_the_fidelity_bars(tmp_path, monkeypatch, readme_command):
+    """The issue's bars (uniform polygons lose ~4.7 %/s and fail them), and its figure; run as
+    the README writes it."""
+    monkeypatch.chdir(tmp_path)
+    out, plots = tmp_path / "renders" / "vm.json", tmp_path / "plots"
+    out.parent.mkdir()
+    plots.mkdir()
+    argv = readme_command("validate-mujoco")
+    assert argv[argv.index("--json") + 1] == "renders/vm.json"
+    assert main([*argv, "--plot", str(plots)]) == 0
+    assert [p.name for p in plots.iterdir()] == ["validate_rolling.png"]
+    assert (plots / "validate_rolling.png").stat().st_size > 10_000
     v = json.loads(out.read_text())
     assert abs(v["static_Fn_over_mg"] - 1) <= 0.01
     assert v["energy_loss_per_s"] <= 0.005
