@@ -26,9 +26,10 @@ lint: $(STAMP)
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
-# The long physics checks only (validate-mujoco, crossval, ROA, the design search, ...).
+# The long physics checks only (validate-mujoco, crossval, ROA, the rendered camera, ...), one
+# process per core (pytest-xdist; each check is one long test, so work stealing balances them).
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m slow -n auto --dist worksteal
 
 test-all: test test-slow
 

@@ -6,18 +6,25 @@ does not need) after bringing the kinematics up to the current state (after ``mj
 renderer would draw the step's start: 0.5-3 mrad of lag). :meth:`BallCamera.locate` is a
 pipeline that would run on a real image:
 
-1. threshold the ball's colour in HSV and take the largest blob's outline (OpenCV);
-2. keep the outline pixels that face the dark background - the front plate hides part of the
-   ball and tints it, so the outline there is not the ball's - and move each half a pixel
-   outward, from the boundary pixel's centre onto the edge;
-3. fit a circle to them by least squares (``scipy.optimize.least_squares``, centre and radius);
+1. threshold the ball's colour in HSV and take the largest blob (OpenCV), its enclosing circle
+   a first guess;
+2. keep the pairs of 4-neighbour pixels across the blob's edge whose outer pixel is the dark
+   background - the front plate hides part of the ball and tints it, so the outline there is
+   not the ball's;
+3. the circle that separates those inner from those outer pixel centres with the largest margin:
+   a frame without multisampling is a hard raster (a pixel is the ball's when its centre is), so
+   the centre lies where every pair is on the right side, and the middle of that region is the
+   estimate. A linear programme in the centre, radius and margin (``scipy.optimize.linprog``,
+   HiGHS), the distances linearised about an algebraic (Kasa) circle through the pairs' midpoints;
 4. back-project the centre through the pinhole model of the camera (it looks along -z from
    height Z, vertical field of view ``fovy``): ``x = (u + 1/2 - W/2) Z / f``,
    ``y = -(v + 1/2 - H/2) Z / f``, ``f = (H/2) / tan(fovy/2)``.
 
-Measured along random states against MuJoCo's ball centre, the error in phi is 0.48 mrad rms
-(bias -0.06 mrad) at 640 x 480 and 0.16 mrad at 1280 x 960; the smallest enclosing circle of
-the blob (the detector before) gave 1.03 and 0.93 mrad.
+Measured on 300 random states against MuJoCo's ball centre, the error in phi is 0.37 mrad rms
+(bias -0.02 mrad) at 640 x 480 and 0.19 mrad at 1280 x 960, and along the designed orbit 0.37
+and 0.19 mrad with no correlation from frame to frame; a least-squares circle through the
+outline (the detector before) gave 0.48 and 0.16 on random states, 0.58 and 0.24 along the
+orbit (frame-to-frame correlation 0.3), the smallest enclosing circle 1.03 and 0.93.
 
 :class:`RenderedCamera` is the frame source of
 :class:`~butterfly_mj.sensing.feedback.EstimatedFeedback`: it renders and detects at the
@@ -34,7 +41,7 @@ import cv2
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
+from scipy.optimize import linprog
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.render import make_renderer
@@ -64,6 +71,46 @@ class Detection:
     v: float
     radius_px: float
     points: Array
+
+
+def _algebraic_circle(points: Array) -> tuple[float, float, float]:
+    """Kasa's linear least-squares circle through ``points`` (n, 2) [px]: u^2 + v^2 = 2 a u +
+    2 b v + c; a first guess within a small fraction of a pixel on a clean arc."""
+    u, v = points[:, 0], points[:, 1]
+    a, b, c = np.linalg.lstsq(np.column_stack([2 * u, 2 * v, np.ones_like(u)]), u * u + v * v,
+                              rcond=None)[0]  # fmt: skip
+    return float(a), float(b), float(np.sqrt(max(c + a * a + b * b, 0.0)))
+
+
+def _max_margin_circle(
+    inner: Array, outer: Array, guess: tuple[float, float, float], iterations: int = 1
+) -> tuple[float, float, float] | None:
+    """The circle (u, v, r) [px] with every ``inner`` pixel centre inside and every ``outer`` one
+    outside by the largest margin, or None if the programme fails.
+
+    Written here because no library fits a circle to a hard raster this way (OpenCV's fits are
+    least squares or enclosing); the programme itself is scipy's. With the distances linearised
+    about (u, v, r), |p - c - d| ~ |p - c| - n.d, the unknowns (du, dv, dr, t) satisfy
+    |p - c| - n.d - r - dr <= -t inside and >= t outside; maximise t.
+    """
+    u, v, r = guess
+    for _ in range(iterations):
+        rows, bounds = [], []
+        for points, side in ((inner, 1.0), (outer, -1.0)):
+            d = points - (u, v)
+            dist = np.hypot(d[:, 0], d[:, 1])
+            n = d / np.maximum(dist, 1e-9)[:, None]
+            ones = np.ones(len(points))
+            rows.append(np.column_stack([-side * n[:, 0], -side * n[:, 1], -side * ones, ones]))
+            bounds.append(side * (r - dist))
+        res = linprog(
+            (0.0, 0.0, 0.0, -1.0), A_ub=np.concatenate(rows), b_ub=np.concatenate(bounds),
+            bounds=[(-3, 3), (-3, 3), (-3, 3), (None, None)], method="highs",
+        )  # fmt: skip
+        if not res.success:
+            return None
+        u, v, r = u + res.x[0], v + res.x[1], r + res.x[2]
+    return float(u), float(v), float(r)
 
 
 class BallCamera:
@@ -118,26 +165,45 @@ class BallCamera:
         if cv2.contourArea(blob) < 4:
             return None
         (u0, v0), r0 = cv2.minEnclosingCircle(blob)
-        pts = blob[:, 0, :].astype(float)
-        out = pts - (u0, v0)
-        out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
-        beside = np.rint(pts + 2.5 * out).astype(int)
-        beside = np.clip(beside, 0, (self.width - 1, self.height - 1))
-        free = rgb[beside[:, 1], beside[:, 0]].max(axis=1) < self.DARK
-        edge = pts[free] + 0.5 * out[free]
-        if len(edge) >= self.MIN_POINTS:
-            fit = least_squares(
-                lambda c: np.hypot(edge[:, 0] - c[0], edge[:, 1] - c[1]) - c[2],
-                (u0, v0, r0),
-                method="lm",
-            )
-            u, v, r = (float(c) for c in fit.x)
+        inner, outer = self._edge_pairs(mask, rgb, (u0, v0), r0)
+        fit = None
+        if len(inner) >= self.MIN_POINTS:
+            fit = _max_margin_circle(inner, outer, _algebraic_circle(0.5 * (inner + outer)))
+        if fit is not None:
+            (u, v, r), edge = fit, 0.5 * (inner + outer)
         else:  # too little background-facing outline: the enclosing circle
             u, v, r, edge = u0, v0, r0, np.zeros((0, 2))
         scale = self._z / self._f
         x = (u + 0.5 - self.width / 2) * scale + self._center[0]
         y = -(v + 0.5 - self.height / 2) * scale + self._center[1]
         return Detection(float(x), float(y), u, v, r, edge)
+
+    def _edge_pairs(
+        self, mask: NDArray[np.uint8], rgb: NDArray[np.uint8], centre: tuple[float, float],
+        radius: float,
+    ) -> tuple[Array, Array]:  # fmt: skip
+        """(inner, outer): pixel coordinates, shape (n, 2), of the 4-neighbour pairs across the
+        blob's edge near the guessed circle whose outer pixel is the dark background."""
+        reach = int(radius) + 3
+        u0, v0 = int(round(centre[0])), int(round(centre[1]))
+        lo = (max(u0 - reach, 1), max(v0 - reach, 1))
+        hi = (min(u0 + reach, self.width - 2), min(v0 + reach, self.height - 2))
+        if hi[0] < lo[0] or hi[1] < lo[1]:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        # a window one pixel wider than the searched one, so that every neighbour is in it
+        window = (slice(lo[1] - 1, hi[1] + 2), slice(lo[0] - 1, hi[0] + 2))
+        ball = mask[window] > 0
+        crop = rgb[window]
+        dark = np.maximum(np.maximum(crop[..., 0], crop[..., 1]), crop[..., 2]) < self.DARK
+        vs, us = np.mgrid[1 : hi[1] - lo[1] + 2, 1 : hi[0] - lo[0] + 2]
+        inner, outer = [], []
+        for du, dv in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            ou, ov = us + du, vs + dv
+            keep = ball[vs, us] & ~ball[ov, ou] & dark[ov, ou]
+            inner.append(np.column_stack([us[keep], vs[keep]]))
+            outer.append(np.column_stack([ou[keep], ov[keep]]))
+        offset = np.array([lo[0] - 1, lo[1] - 1], dtype=float)
+        return np.concatenate(inner) + offset, np.concatenate(outer) + offset
 
     def close(self) -> None:
         self._renderer.close()

@@ -89,9 +89,9 @@ class SensorSettings:
         check(self)
 
 
-#: phi noise per frame of the rendered detector at 640 x 480 [rad] (``camera calibrate``,
-#: random states: 0.48 mrad; it scales with the pixel size).
-DETECTOR_SIGMA_640 = 0.5e-3
+#: phi noise per frame of the rendered detector at 640 x 480 [rad] (random states: 0.37 mrad,
+#: along the designed orbit 0.37; it scales with the pixel size).
+DETECTOR_SIGMA_640 = 0.37e-3
 
 
 def sensing_controller(params, sim, controller, sensor: SensorSettings, camera: CameraModel,

@@ -54,3 +54,32 @@ def test_a_frame_shows_the_state_after_the_step_not_before(sim):
 def test_camera_refuses_a_camera_not_looking_down(sim):
     with pytest.raises(UserInputError, match="camera"):
         BallCamera(sim.model, camera="oblique")
+
+
+def test_the_max_margin_circle_recovers_a_rasterised_disc_far_below_a_pixel():
+    """Discs drawn by the pixel-centre rule (as a frame without multisampling is): the pairs of
+    pixels across the edge pin the centre to 0.02 px rms (measured), a least-squares circle
+    through the pairs' midpoints to 0.055 px."""
+    from butterfly_mj.mujoco.camera import _algebraic_circle, _max_margin_circle
+
+    rng = np.random.default_rng(7)
+    v, u = np.mgrid[0:64, 0:64].astype(float)
+    err_lp, err_lsq, err_r = [], [], []
+    for _ in range(100):
+        cu, cv, r = 32 + rng.uniform(-1, 1), 32 + rng.uniform(-1, 1), rng.uniform(12, 20)
+        disc = np.hypot(u - cu, v - cv) < r
+        inner, outer = [], []
+        for du, dv in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            edge = disc & ~np.roll(np.roll(disc, -dv, axis=0), -du, axis=1)
+            ys, xs = np.nonzero(edge)
+            inner.append(np.column_stack([xs, ys]))
+            outer.append(np.column_stack([xs + du, ys + dv]))
+        inner, outer = np.concatenate(inner).astype(float), np.concatenate(outer).astype(float)
+        guess = _algebraic_circle(0.5 * (inner + outer))
+        fu, fv, fr = _max_margin_circle(inner, outer, guess)
+        err_lp.append(np.hypot(fu - cu, fv - cv))
+        err_lsq.append(np.hypot(guess[0] - cu, guess[1] - cv))
+        err_r.append(fr - r)
+    rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
+    assert rms(err_lp) < 0.035 and rms(err_r) < 0.02
+    assert rms(err_lsq) > 1.8 * rms(err_lp)

@@ -45,10 +45,9 @@ def test_an_uncompensated_latency_costs_more_than_a_compensated_one(params, desi
 
 @pytest.mark.slow
 def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_command):
-    """640 x 480, 60 Hz, 8 ms, run as the README writes it. The last period's largest |x_perp|
-    is the peak of a noise-driven process: rendered 60 s runs measured 0.082, 0.101, 0.129, 0.142
-    (code revisions and estimator settings that change the arithmetic at rounding level). The
-    camera issue's 0.10 is met only by some; this bound is what holds."""
+    """640 x 480, 60 Hz, 8 ms, run as the README writes it: the camera issue's bars. Measured
+    with the max-margin detector (0.37 mrad per frame): 0.051, and 0.052-0.059 with 0.5 ms of
+    exposure jitter under three seeds (0.08-0.14 with the least-squares one, 0.58 mrad)."""
     out = tmp_path / "camera.json"
     argv = readme_command("episode --sensor camera ")
     assert argv[argv.index("--duration") + 1] == "60"
@@ -56,7 +55,7 @@ def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_comma
     s = json.loads(out.read_text())
     assert (s["camera_rate_hz"], s["latency_s"], s["camera"]["image"]) == (60, 0.008, [640, 480])
     assert s["terminated_reason"] is None and not s["lost_contact"]
-    assert s["transverse_norm_last_period"] <= 0.16
+    assert s["transverse_norm_last_period"] <= 0.10
     assert s["detection_rms_rad"] <= 1e-3 and abs(s["detection_bias_rad"]) <= 0.2e-3
     assert s["cpu_s_per_sim_s"] > 0
 
