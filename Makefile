@@ -22,9 +22,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check butterfly_mj controllers tests benchmarks
 	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks
 
-# The fast suite (and the doctests), under 10 minutes on 2 cores.
+# The fast suite (and the doctests), under 10 minutes on 2 cores; one process per core.
 test: $(STAMP) lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # The long physics checks only (validate-mujoco, crossval, ROA, the rendered camera, ...), one
 # process per core (pytest-xdist; each check is one long test, so work stealing balances them).

@@ -34,6 +34,7 @@ __all__ = [
     "check_output_file",
     "check_output_dir",
     "check_log_stem",
+    "interrupt_on_signals",
 ]
 
 
@@ -176,6 +177,25 @@ def record_signal(signum: int | None) -> None:
 def received_signal() -> int | None:
     """The first signal noted by :func:`record_signal`, or None."""
     return _SIGNALS[0] if _SIGNALS else None
+
+
+@contextlib.contextmanager
+def interrupt_on_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM, inside: note the signal (:func:`record_signal`), then raise
+    KeyboardInterrupt so that cleanup in ``finally`` runs; the old handlers come back after."""
+    import signal
+
+    def interrupt(signum, frame) -> None:
+        record_signal(signum)
+        raise KeyboardInterrupt()
+
+    record_signal(None)
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 class Outputs:

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from butterfly_mj import cache
-from butterfly_mj.errors import UserInputError
+from butterfly_mj.errors import NoSolution, UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
@@ -58,7 +58,7 @@ SOLVERS = ("reference", "lmi", "lyapunov")
 GAINS = ("sampled", "continuous")
 
 
-class StabilizationError(RuntimeError):
+class StabilizationError(NoSolution):
     """No stabilising gain: the solver failed or the closed loop is not stable."""
 
 

@@ -3,7 +3,8 @@
 Every command prints a summary on stdout and takes ``--json FILE``, ``--plot DIR`` (where it
 draws figures) and, where it logs, ``--log STEM``; outputs are checked before any work and are all
 published at the end (a failed or interrupted run leaves none). Bad input is reported on stderr in
-one line naming the flag, with exit code 2; a failed stabilisation exits 1; SIGINT and SIGTERM end
+one line naming the flag, with exit code 2; a computation without an answer (no stabilising
+gain) exits 1; SIGINT and SIGTERM end
 with 130 and 143. Parameters come from a robot preset (``--robot``), optionally a TOML file
 (``--params FILE``) and per-field overrides (``--param name=value``, repeatable).
 """
@@ -17,7 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from butterfly_mj import __version__
-from butterfly_mj.errors import UserInputError
+from butterfly_mj.errors import NoSolution, UserInputError
 
 __all__ = ["main", "build_parser"]
 
@@ -39,14 +40,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupt(signum, frame) -> None:
-    """SIGINT and SIGTERM: note the signal, then unwind (cleanup in ``finally`` runs)."""
-    from butterfly_mj.io import record_signal
-
-    record_signal(signum)
-    raise KeyboardInterrupt()
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code (2 for bad input)."""
     os.environ.setdefault("MPLBACKEND", "Agg")  # headless figures, chosen before matplotlib loads
@@ -55,17 +48,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or bad input (2, message printed)
         return int(exc.code or 0)
     from butterfly_mj import cache
-    from butterfly_mj.io import received_signal, record_signal
+    from butterfly_mj.io import interrupt_on_signals, received_signal
 
-    record_signal(None)
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     name = f"butterfly-mj {args.command}"
     try:
-        cache.configure(args.cache, enabled=not args.no_cache)
-        return args.func(args)
+        with interrupt_on_signals():
+            cache.configure(args.cache, enabled=not args.no_cache)
+            return args.func(args)
     except UserInputError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
+    except NoSolution as exc:  # the computation ran and found no answer (e.g. no stable gain)
+        print(f"{name}: no solution: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         signum = received_signal() or signal.SIGINT
         print(f"{name}: {'terminated' if signum == signal.SIGTERM else 'interrupted'}",
@@ -74,13 +69,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`)
         sys.stderr.close()
         return 0
-    except RuntimeError as exc:  # a computation that failed (e.g. no stabilising gain)
-        from controllers.synthesis import StabilizationError
-
-        if isinstance(exc, StabilizationError):
-            print(f"{name}: stabilisation failed: {exc}", file=sys.stderr)
-            return 1
-        raise
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)

@@ -1,4 +1,4 @@
-"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo."""
+"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo, replay."""
 
 from __future__ import annotations
 
@@ -160,6 +160,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
             args.out.rmdir()  # a failed demo leaves no trace
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Predict the ball from a log's measured plate motion, window by window.
+
+    From each window's measured (phi, phi'), predict phi over --horizon under the measured
+    theta(t) with the analytic ball equation or MuJoCo (hinge driven along theta(t)); report
+    the error at the horizon against constant-velocity extrapolation."""
+    from butterfly_mj.sensing.robot_log import read_log
+    from butterfly_mj.studies.replay import replay_report
+
+    log = read_log(args.log, args.format, camera_delay=args.camera_delay)
+    report = replay_report(params_from(args), log, horizon=args.horizon, engine=args.engine)
+    return deliver(args, report)
+
+
 def add_sensor(p: argparse.ArgumentParser) -> None:
     from butterfly_mj.sensing.camera_model import CameraModel
     from butterfly_mj.studies.episodes import SensorSettings
@@ -184,7 +198,9 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.sensing.robot_log import FORMATS
     from butterfly_mj.studies.episodes import VideoSettings
+    from butterfly_mj.studies.replay import ENGINES
 
     p = command(sub, "mjcf", cmd_mjcf)
     help = "output folder (default: the package's models/butterfly_robot)"
@@ -192,11 +208,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_option(p, "--torque-limit", None, "motor torque limit [N m]", lo=0, hi=10, open_lo=True)
     p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
     add_outputs(p, plot=False)
-
     p = command(sub, "validate-mujoco", cmd_validate)
     p.add_argument("--no-fast", action="store_true", help="skip the fast regime (surov2015)")
     add_outputs(p)
-
     p = command(sub, "episode", cmd_episode)
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
     g = p.add_argument_group("video")
@@ -205,19 +219,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_sensor(p)
     _engine_options(p)
     add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
-
     p = command(sub, "crossval", cmd_crossval)
     add_option(p, "--periods", 5.2, "orbit periods to simulate", lo=5, hi=100)
     _engine_options(p, "control_rate", "slip_threshold", "seed")
     add_outputs(p)
-
     p = command(sub, "roa", cmd_roa)
     add_option(p, "--points", 11, "grid points per range", lo=1, hi=41, kind=int)
     episode = ("duration", "converge_tol", "control_rate", "slip_threshold", "seed")
     _engine_options(p, *episode, duration=10.0)
     add_outputs(p, log="write the per-state outcome: STEM.npz")
-
     p = command(sub, "demo", cmd_demo)
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip
     add_outputs(p, plot=False)
+    p = command(sub, "replay", cmd_replay)
+    p.add_argument("log", metavar="LOG", type=Path, help="the log file")
+    p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or ntnu")
+    p.add_argument("--engine", choices=ENGINES, default="analytic", help="the ball's model")
+    add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
+    add_option(p, "--camera-delay", None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1)
+    add_outputs(p)

@@ -25,12 +25,8 @@ def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argpa
     summary, _, description = (func.__doc__ or "").partition("\n")
     p = sub.add_parser(name, help=summary.rstrip("."), description=" ".join(description.split()))
     g = p.add_argument_group("robot parameters")
-    g.add_argument(
-        "--robot",
-        choices=sorted(ROBOTS),
-        default="report",
-        help="robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)",
-    )
+    robots = "robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)"
+    g.add_argument("--robot", choices=sorted(ROBOTS), default="report", help=robots)
     g.add_argument("--params", metavar="FILE", help="TOML file of parameters applied on the preset")
     g.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
                    help="override one parameter (repeatable): m, J_b, J_p, R_b, d, g, rim_delta0,"

@@ -2,8 +2,9 @@
 
 :data:`PRESETS`: ``report`` (a = 0.585, b = 0.105, phi0 = 0, phidot0 = 1.9; infeasible with the
 physical rolling radius), ``surov2015`` (a = -0.03, phidot0 = 0.975), ``designed`` (the result
-of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`) and ``designed-robust`` (of
-``design --robust`` over a measurement-error box).
+of ``butterfly-mj design``, see :mod:`butterfly_mj.planning.design`), ``designed-robust`` (of
+``design --robust`` over a measurement-error box) and ``ntnu`` (the VHC the NTNU lab robot runs,
+for ``--robot ntnu``).
 
 >>> from butterfly_mj.model.params import RobotParams
 >>> orbit = orbit_from_preset(RobotParams(), "surov2015")
@@ -24,7 +25,7 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.planning.orbit import PeriodicOrbit, plan_orbit
 from butterfly_mj.planning.reduced import ReducedDynamics
-from butterfly_mj.planning.vhc import VHC, ReportFamily, Surov2015
+from butterfly_mj.planning.vhc import NTNU_COEFFICIENTS, VHC, ArctanFamily, ReportFamily, Surov2015
 
 __all__ = ["Preset", "PRESETS", "FAMILIES", "OrbitSpec", "make_vhc", "orbit_from_preset"]
 
@@ -37,7 +38,7 @@ class Preset:
     """A named VHC with the initial condition of its orbit."""
 
     name: str
-    family: str  # "report" or "surov2015"
+    family: str  # "report", "surov2015" or "arctan" (a: its gain c1)
     a: float
     b: float
     phi0: float
@@ -82,15 +83,30 @@ PRESETS: dict[str, Preset] = {
         0.50002,
         "butterfly-mj design --robust over m +-2 %, R_b +-0.5 %, rim_delta2 +-2 %",
     ),
+    # The NTNU lab robot's VHC, theta = phi + c1 atan(sum c_k+1 sin 2k phi); its speed is the one
+    # whose separatrix margin is design's default 0.25 on `--robot ntnu` (T 4.50 s, phi' 0.77 to
+    # 2.59 rad/s, F_n >= 0.81 m g, |F_s|/F_n <= 0.27).
+    "ntnu": Preset(
+        "ntnu",
+        "arctan",
+        NTNU_COEFFICIENTS[0],
+        0.0,
+        0.0,
+        2.10896,
+        "the NTNU lab robot's VHC (plan it with --robot ntnu)",
+    ),
 }
 
 
 def make_vhc(family: str, a: float, b: float, geometry: RimGeometry) -> VHC:
-    """Build a VHC of a named family (:data:`FAMILIES`)."""
+    """Build a VHC of a named family (:data:`FAMILIES`, or ``arctan``: the NTNU robot's
+    coefficients with the gain c1 = ``a``)."""
     if family == "report":
         return ReportFamily(a, b)
     if family == "surov2015":
         return Surov2015(a, geometry)
+    if family == "arctan":
+        return ArctanFamily((a, *NTNU_COEFFICIENTS[1:]))
     raise UserInputError(f"family: expected one of {', '.join(FAMILIES)}, got {family!r}")
 
 

@@ -16,6 +16,9 @@ Families
     ball-centre curve (no numerical differentiation).
 :class:`FourierFamily`
     theta = phi + c0 + sum_k (a_k cos k phi + b_k sin k phi).
+:class:`ArctanFamily`
+    theta = phi + c1 atan(sum_k c_{k+1} sin(2 k phi)): the family the NTNU lab robot runs
+    (:data:`NTNU_COEFFICIENTS`).
 :class:`CallableVHC`
     A user-supplied function returning (Theta, Theta', Theta'').
 
@@ -38,6 +41,8 @@ __all__ = [
     "ReportFamily",
     "Surov2015",
     "FourierFamily",
+    "ArctanFamily",
+    "NTNU_COEFFICIENTS",
     "CallableVHC",
 ]
 
@@ -105,6 +110,33 @@ class FourierFamily:
             "cos": list(self.cos_k),
             "sin": list(self.sin_k),
         }
+
+
+#: (c1, ..., c5) of the VHC the NTNU lab robot runs (its published controller).
+NTNU_COEFFICIENTS = (-6.926763, 0.08305011, 0.01438304, -0.002502948, -0.004531121)
+
+
+@dataclasses.dataclass(frozen=True)
+class ArctanFamily:
+    """theta = phi + c[0] atan(g(phi)), g = sum_k c[k] sin(2 k phi) (k = 1, 2, ...); the
+    derivatives exact: Theta' = 1 + c0 g' / (1 + g^2), Theta'' = c0 (g'' (1 + g^2) - 2 g g'^2)
+    / (1 + g^2)^2."""
+
+    coefficients: tuple[float, ...] = NTNU_COEFFICIENTS
+
+    def evaluate(self, phi: ArrayLike) -> tuple[Array, Array, Array]:
+        phi = np.asarray(phi, dtype=float)
+        g, dg, ddg = np.zeros_like(phi), np.zeros_like(phi), np.zeros_like(phi)
+        for k, c in enumerate(self.coefficients[1:], start=1):
+            w = 2.0 * k
+            s, co = np.sin(w * phi), np.cos(w * phi)
+            g, dg, ddg = g + c * s, dg + c * w * co, ddg - c * w * w * s
+        gain, q = self.coefficients[0], 1.0 + g * g
+        theta = phi + gain * np.arctan(g)
+        return theta, 1.0 + gain * dg / q, gain * (ddg * q - 2.0 * g * dg * dg) / (q * q)
+
+    def describe(self) -> dict[str, Any]:
+        return {"family": "arctan", "coefficients": list(self.coefficients)}
 
 
 class Surov2015:

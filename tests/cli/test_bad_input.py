@@ -175,3 +175,16 @@ def test_an_unwritable_output_folder_is_refused(workdir, capsys):
         assert "not writable" in capsys.readouterr().err
     finally:
         locked.chmod(0o700)
+
+
+def test_a_computation_without_an_answer_exits_1(monkeypatch, capsys):
+    """errors.NoSolution (here: no stabilising gain) is exit 1 with its message, not a traceback."""
+    import controllers.synthesis as synthesis
+
+    def fail(*args, **kwargs):
+        raise synthesis.StabilizationError("the closed loop is not stable (spectral radius 1.2)")
+
+    monkeypatch.setattr(synthesis, "synthesize", fail)
+    assert main(["stabilize"]) == 1
+    err = capsys.readouterr().err
+    assert "no solution" in err and "spectral radius 1.2" in err

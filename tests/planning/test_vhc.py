@@ -2,12 +2,25 @@ import numpy as np
 import pytest
 
 from butterfly_mj.planning.presets import PRESETS
-from butterfly_mj.planning.vhc import CallableVHC, FourierFamily, ReportFamily, Surov2015
+from butterfly_mj.planning.vhc import (
+    ArctanFamily,
+    CallableVHC,
+    FourierFamily,
+    ReportFamily,
+    Surov2015,
+)
 
 PHI = np.linspace(-1.0, 7.0, 101)
 
 
-@pytest.mark.parametrize("make", [lambda g: ReportFamily(0.3, -0.1), lambda g: Surov2015(-0.03, g)])
+FAMILIES = [
+    lambda g: ReportFamily(0.3, -0.1),
+    lambda g: Surov2015(-0.03, g),
+    lambda g: ArctanFamily(),
+]
+
+
+@pytest.mark.parametrize("make", FAMILIES)
 def test_derivatives_by_finite_differences(geometry, make):
     vhc, h = make(geometry), 1e-5
     th, d1, d2 = vhc.evaluate(PHI)
@@ -17,7 +30,7 @@ def test_derivatives_by_finite_differences(geometry, make):
     np.testing.assert_allclose((d1p - d1m) / (2 * h), d2, atol=1e-6)
 
 
-@pytest.mark.parametrize("make", [lambda g: ReportFamily(0.3, -0.1), lambda g: Surov2015(-0.03, g)])
+@pytest.mark.parametrize("make", FAMILIES)
 def test_plates_turn_once_per_lap(geometry, make):
     vhc = make(geometry)
     a, _, _ = vhc.evaluate(PHI)
@@ -48,10 +61,28 @@ def test_callable_vhc_and_presets():
     vhc = CallableVHC(lambda p: (p, np.ones_like(p), np.zeros_like(p)))
     th, d1, d2 = vhc.evaluate(PHI)
     assert np.all(d1 == 1) and np.all(d2 == 0)
-    assert set(PRESETS) == {"report", "surov2015", "designed", "designed-robust"}
+    assert set(PRESETS) == {"report", "surov2015", "designed", "designed-robust", "ntnu"}
     assert (PRESETS["report"].a, PRESETS["report"].b, PRESETS["report"].phidot0) == (
         0.585,
         0.105,
         1.9,
     )
     assert (PRESETS["surov2015"].a, PRESETS["surov2015"].phidot0) == (-0.03, 0.975)
+
+
+def test_the_ntnu_vhc_is_the_published_formula_and_runs_the_ntnu_robot():
+    """Theta = phi + c1 atan(c2 sin 2phi + c3 sin 4phi + c4 sin 6phi + c5 sin 8phi) with the
+    published c; on --robot ntnu its preset is a feasible rotation at the design margin 0.25."""
+    from butterfly_mj.model.robots import robot_params
+    from butterfly_mj.planning.feasibility import orbit_feasibility
+    from butterfly_mj.planning.presets import orbit_from_preset
+
+    c = (-6.926763, 0.08305011, 0.01438304, -0.002502948, -0.004531121)
+    inner = sum(ck * np.sin(2 * k * PHI) for k, ck in enumerate(c[1:], start=1))
+    np.testing.assert_allclose(ArctanFamily().evaluate(PHI)[0], PHI + c[0] * np.arctan(inner))
+    params = robot_params("ntnu")
+    orbit = orbit_from_preset(params, "ntnu")
+    feas = orbit_feasibility(orbit)
+    assert orbit.separatrix_margin == pytest.approx(0.25, abs=1e-4)
+    assert feas["Fn_min_N"] > 0.5 * params.m * params.g and feas["friction_ratio_max"] < 0.3
+    assert orbit.period_time_integration == pytest.approx(orbit.period, rel=1e-8)

@@ -1,0 +1,248 @@
+"""Logs of a real (or simulated) robot run: read, cleaned and smoothed for replay and fitting.
+
+Two formats:
+
+``csv``
+    A header row naming the columns; ``t`` [s] and ``theta`` [rad] are required, ``phi``,
+    ``dtheta``, ``dphi``, ``torque``, ``x``, ``y`` optional. ``phi`` (or ``x, y``) is taken at
+    the row's time unless a camera delay is given.
+``ntnu``
+    The NTNU lab robot's text log: lines ``[inf] t=..,torque=..,theta=..,phi=..,dtheta=..,
+    dphi=..,x=..,y=..`` (other lines are ignored). theta is counter-clockwise and phi clockwise
+    from the plate's up axis, as here, with phi = theta + atan2(x, y) at the camera's time; the
+    camera's values (x, y, phi) are about 8.5 ms older than ``t`` and held between its updates
+    (every ~5.5 ms); values are printed to 6 significant digits; timestamps repeat and may step
+    back; phi, x and y are 0 until the ball is first found.
+
+Cleaning: rows are put in time order (stable), repeated timestamps keep their first row, rows
+before the ball is found are dropped; a camera sample is a row where (x, y) (or phi) changes,
+dated ``camera_delay`` before the row; phi is recomputed from x, y with the encoder's theta at
+the camera's time when both are logged (6 digits of x and y beat 6 digits of a phi that has
+grown to hundreds of radians), and unwrapped.
+
+Smoothing (``scipy.signal.savgol_filter``): theta, resampled on a uniform grid at the encoder's
+median rate, gives theta, theta', theta'' (local cubic fits over ``plate_window_s``); phi,
+resampled at 1 kHz between camera samples, gives phi and phi' (over ``ball_window_s``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from butterfly_mj.errors import UserInputError
+
+__all__ = ["RobotLog", "read_log", "FORMATS", "write_csv", "write_ntnu"]
+
+Array = NDArray[np.float64]
+FORMATS = ("csv", "ntnu")
+#: The NTNU camera's age relative to the row's timestamp [s].
+NTNU_CAMERA_DELAY = 0.0085
+_NTNU_LINE = re.compile(r"^\s*\[inf\]\s*(.*)$")
+_COLUMNS = ("t", "theta", "phi", "dtheta", "dphi", "torque", "x", "y")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotLog:
+    """A cleaned log: encoder samples (t, theta) and camera samples (camera_t, phi).
+
+    Attributes
+    ----------
+    t, theta : ndarray, shape (n,)
+        Encoder times [s] (increasing) and plate angles [rad].
+    camera_t, phi : ndarray, shape (m,)
+        Exposure times [s] (increasing) and ball angles [rad], unwrapped.
+    torque : ndarray, shape (n,), or None
+    source : str
+        Where it was read from.
+    plate_window_s, ball_window_s : float
+        Savitzky-Golay windows for the plate and the ball [s].
+    """
+
+    t: Array
+    theta: Array
+    camera_t: Array
+    phi: Array
+    torque: Array | None = None
+    source: str = ""
+    plate_window_s: float = 0.021
+    ball_window_s: float = 0.051
+
+    def __post_init__(self) -> None:
+        if self.t.size < 10 or self.camera_t.size < 10:
+            raise UserInputError(
+                f"log {self.source}: needs at least 10 encoder rows and 10 camera samples, got"
+                f" {self.t.size} and {self.camera_t.size}"
+            )
+        object.__setattr__(self, "_plate", _smoothed(self.t, self.theta, self.plate_window_s, 2))
+        grid_dt = 1e-3
+        object.__setattr__(
+            self, "_ball", _smoothed(self.camera_t, self.phi, self.ball_window_s, 1, grid_dt)
+        )
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The times [s] where both the plates and the ball are known."""
+        return max(self.t[0], self.camera_t[0]), min(self.t[-1], self.camera_t[-1])
+
+    def plate_motion(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """(theta, theta', theta'') at ``t`` [rad, rad/s, rad/s^2], smoothed."""
+        grid, values = self._plate  # type: ignore[attr-defined]
+        return tuple(np.interp(t, grid, v) for v in values)  # type: ignore[return-value]
+
+    def ball(self, t: ArrayLike) -> tuple[Array, Array]:
+        """(phi, phi') at ``t`` [rad, rad/s], smoothed."""
+        grid, values = self._ball  # type: ignore[attr-defined]
+        return tuple(np.interp(t, grid, v) for v in values)  # type: ignore[return-value]
+
+    def describe(self) -> dict[str, Any]:
+        lo, hi = self.span
+        return {
+            "source": self.source,
+            "encoder_rows": int(self.t.size),
+            "camera_samples": int(self.camera_t.size),
+            "span_s": [float(lo), float(hi)],
+            "encoder_rate_hz": float(1.0 / np.median(np.diff(self.t))),
+            "camera_rate_hz": float(1.0 / np.median(np.diff(self.camera_t))),
+        }
+
+
+def _smoothed(t: Array, y: Array, window_s: float, derivatives: int, dt: float | None = None):
+    """(grid, [y, y', ...]): ``y`` resampled on a uniform grid and Savitzky-Golay smoothed."""
+    from scipy.signal import savgol_filter
+
+    dt = dt or float(np.median(np.diff(t)))
+    grid = np.arange(t[0], t[-1], dt)
+    resampled = np.interp(grid, t, y)
+    window = max(5, int(round(window_s / dt)) | 1)  # odd, at least a cubic's worth
+    window = min(window, grid.size - (1 - grid.size % 2))
+    values = [
+        savgol_filter(resampled, window, 3, deriv=k, delta=dt, mode="interp")
+        for k in range(derivatives + 1)
+    ]
+    return grid, values
+
+
+def _columns_from_csv(path: Path) -> dict[str, Array]:
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise UserInputError(f"log {path}: empty")
+    header = [h.strip() for h in rows[0]]
+    for need in ("t", "theta"):
+        if need not in header:
+            raise UserInputError(f"log {path}: the header has no {need!r} column ({header})")
+    unknown = sorted(set(header) - set(_COLUMNS))
+    if unknown:
+        raise UserInputError(f"log {path}: unknown columns {unknown}; known: {list(_COLUMNS)}")
+    try:
+        data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+    except ValueError as exc:
+        raise UserInputError(f"log {path}: a value is not a number ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise UserInputError(f"log {path}: rows must have {len(header)} values like the header")
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _columns_from_ntnu(path: Path) -> dict[str, Array]:
+    rows: list[dict[str, float]] = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        match = _NTNU_LINE.match(line)
+        if not match:
+            continue
+        try:
+            pairs = (item.split("=", 1) for item in match[1].split(",") if item.strip())
+            rows.append({k.strip(): float(v) for k, v in pairs})
+        except ValueError:
+            raise UserInputError(
+                f"log {path}: line {number} is not key=value,...: {line!r}"
+            ) from None
+    if not rows:
+        raise UserInputError(f"log {path}: no `[inf] t=..,theta=..` lines (is it --format csv?)")
+    names = [n for n in _COLUMNS if all(n in r for r in rows)]
+    for need in ("t", "theta"):
+        if need not in names:
+            raise UserInputError(f"log {path}: every [inf] line needs {need}=")
+    return {n: np.array([r[n] for r in rows]) for n in names}
+
+
+def read_log(
+    path: str | Path, fmt: str = "csv", *, camera_delay: float | None = None, **smoothing: float
+) -> RobotLog:
+    """Read, clean and smooth a log (see the module docstring).
+
+    Parameters
+    ----------
+    path : path
+    fmt : {"csv", "ntnu"}
+    camera_delay : float, optional
+        Age of the camera's values relative to the row's time [s]; default 0 for csv and
+        8.5 ms for ntnu.
+    **smoothing
+        ``plate_window_s``, ``ball_window_s`` of :class:`RobotLog`.
+    """
+    path = Path(path)
+    if fmt not in FORMATS:
+        raise UserInputError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    if not path.is_file():
+        raise UserInputError(f"log {path}: no such file")
+    cols = _columns_from_csv(path) if fmt == "csv" else _columns_from_ntnu(path)
+    delay = (0.0 if fmt == "csv" else NTNU_CAMERA_DELAY) if camera_delay is None else camera_delay
+    if not (math.isfinite(delay) and 0 <= delay < 1):
+        raise UserInputError(f"--camera-delay: must lie in [0, 1) s, got {delay}")
+    bad = [n for n, v in cols.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise UserInputError(f"log {path}: non-finite values in {bad}")
+    # time order (stable), then the first of each repeated timestamp
+    order = np.argsort(cols["t"], kind="stable")
+    cols = {n: v[order] for n, v in cols.items()}
+    keep = np.concatenate([[True], np.diff(cols["t"]) > 0])
+    cols = {n: v[keep] for n, v in cols.items()}
+    has_xy = "x" in cols and "y" in cols
+    if not has_xy and "phi" not in cols:
+        raise UserInputError(f"log {path}: no ball columns (phi, or x and y)")
+    seen = (cols["x"] != 0) | (cols["y"] != 0) if has_xy else cols["phi"] != 0
+    if not np.any(seen):
+        raise UserInputError(f"log {path}: the ball is never found (phi, x, y all 0)")
+    first = int(np.argmax(seen))
+    cols = {n: v[first:] for n, v in cols.items()}
+    ball = np.column_stack([cols["x"], cols["y"]]) if has_xy else cols["phi"][:, None]
+    fresh = np.concatenate([[True], np.any(np.diff(ball, axis=0) != 0, axis=1)])
+    camera_t = cols["t"][fresh] - delay
+    if has_xy:
+        theta_cam = np.interp(camera_t, cols["t"], cols["theta"])
+        phi = theta_cam + np.arctan2(cols["x"][fresh], cols["y"][fresh])
+    else:
+        phi = cols["phi"][fresh]
+    return RobotLog(
+        t=cols["t"], theta=cols["theta"], camera_t=camera_t, phi=np.unwrap(phi),
+        torque=cols.get("torque"), source=str(path), **smoothing,
+    )  # fmt: skip
+
+
+def write_csv(path: str | Path, columns: dict[str, ArrayLike]) -> None:
+    """Write a csv log (header from the keys, ``t`` and ``theta`` first), atomically."""
+    from butterfly_mj.io import atomic_path
+
+    names = sorted(columns, key=lambda n: _COLUMNS.index(n))
+    data = np.column_stack([np.asarray(columns[n], float) for n in names])
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+
+def write_ntnu(path: str | Path, columns: dict[str, ArrayLike]) -> None:
+    """Write an NTNU-format log, values to 6 significant digits, atomically."""
+    from butterfly_mj.io import atomic_path
+
+    names = [n for n in ("t", "torque", "theta", "phi", "dtheta", "dphi", "x", "y") if n in columns]
+    data = np.column_stack([np.asarray(columns[n], float) for n in names])
+    lines = [",".join(f"{n}={v:.6g}" for n, v in zip(names, row, strict=True)) for row in data]
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text("".join(f"[inf] {line}\n" for line in lines))

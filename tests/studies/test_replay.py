@@ -1,0 +1,117 @@
+"""Replay of robot logs built from this package's own MuJoCo runs, written with the NTNU quirks
+(camera 8.5 ms old and held for 5.5 ms, 6 significant digits, repeated and out-of-order
+timestamps, phi = x = y = 0 before the ball is found)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from butterfly_mj.cli import main
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.geometry import RimGeometry
+from butterfly_mj.model.robots import robot_params
+from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.planning.presets import orbit_from_preset
+from butterfly_mj.sensing.robot_log import read_log, write_csv, write_ntnu
+from butterfly_mj.studies.episodes import run_mujoco_episode
+from butterfly_mj.studies.replay import replay
+
+
+@pytest.fixture(scope="module")
+def ntnu_run():
+    """30 s of the NTNU robot on its VHC from rest, in MuJoCo: (params, t, states)."""
+    from controllers import EPISODE_Q, stabilize
+
+    params = robot_params("ntnu")
+    orbit = orbit_from_preset(params, "ntnu")
+    ctrl = stabilize(orbit, Q=EPISODE_Q).controller
+    _, log = run_mujoco_episode(params, orbit, ctrl, EpisodeConfig(duration=30.0), start="rest")
+    assert log.terminated_reason is None
+    return params, log.t, log.state
+
+
+def _ntnu_columns(params, t, states, *, delay=0.0085, hold=0.0055, lost_s=0.3, seed=0):
+    """The robot's rows at the encoder times t: camera values delay old, held for hold."""
+    theta, phi, dtheta, dphi = states.T
+    exposure = np.floor((t - delay) / hold) * hold  # the frame each row still shows
+    phi_cam = np.interp(exposure, t, phi)
+    theta_cam = np.interp(exposure, t, theta)
+    rho = np.hypot(*RimGeometry.from_params(params).evaluate(phi_cam).rho.T)
+    x, y = rho * np.sin(phi_cam - theta_cam), rho * np.cos(phi_cam - theta_cam)
+    lost = t < lost_s
+    cols = {"t": t, "torque": np.zeros_like(t), "theta": theta, "phi": phi_cam, "dtheta": dtheta,
+            "dphi": dphi, "x": x, "y": y}  # fmt: skip
+    for name in ("phi", "x", "y"):
+        cols[name] = np.where(lost, 0.0, cols[name])
+    rng = np.random.default_rng(seed)
+    order = np.arange(t.size)
+    dup = rng.choice(t.size - 2, size=t.size // 50, replace=False) + 1
+    order = np.sort(np.concatenate([order, dup]))  # repeated rows
+    swap = rng.choice(order.size - 2, size=order.size // 100, replace=False)
+    order[swap], order[swap + 1] = order[swap + 1], order[swap].copy()  # timestamps stepping back
+    return {k: v[order] for k, v in cols.items()}
+
+
+def test_replay_of_an_ntnu_format_log_recovers_the_robot(ntnu_run, tmp_path):
+    """The issue's bar: median |phi error| <= 0.01 rad at 0.5 s with the ntnu robot; the
+    constant-velocity baseline is far worse."""
+    params, t, states = ntnu_run
+    path = tmp_path / "run.log"
+    write_ntnu(path, _ntnu_columns(params, t, states))
+    log = read_log(path, "ntnu")
+    assert log.camera_t[0] >= 0.3 - 0.0085 - 1e-9  # the rows before the ball was found dropped
+    rate = log.describe()["camera_rate_hz"]
+    assert rate == pytest.approx(1 / 0.0055, rel=0.1)
+    result = replay(params, log, horizon=0.5)
+    assert result["windows"] >= 100
+    assert result["phi_err_median_rad"] <= 0.01
+    assert result["baseline_const_velocity_median_rad"] > 5 * result["phi_err_median_rad"]
+    # the wrong robot (the report's rim and ball) predicts far worse on the same log
+    wrong = replay(robot_params("report"), log, horizon=0.5)
+    assert wrong["phi_err_median_rad"] > 5 * result["phi_err_median_rad"]
+
+
+def test_the_log_is_read_back_as_written(ntnu_run, tmp_path):
+    """csv without quirks: the smoothed plate motion and ball state are MuJoCo's own."""
+    params, t, states = ntnu_run
+    path = tmp_path / "run.csv"
+    write_csv(path, {"t": t, "theta": states[:, 0], "phi": states[:, 1]})
+    log = read_log(path, "csv")
+    mid = (t > 2) & (t < 28)
+    th, dth, _ = log.plate_motion(t[mid])
+    phi, dphi = log.ball(t[mid])
+    assert np.max(np.abs(th - states[mid, 0])) < 1e-4
+    assert np.median(np.abs(dth - states[mid, 2])) < 0.01
+    assert np.max(np.abs(phi - states[mid, 1])) < 1e-4
+    assert np.median(np.abs(dphi - states[mid, 3])) < 0.01
+
+
+def test_replay_on_the_command_line(ntnu_run, tmp_path):
+    params, t, states = ntnu_run
+    path = tmp_path / "run.log"
+    write_ntnu(path, _ntnu_columns(params, t, states))
+    out = tmp_path / "r.json"
+    argv = ["replay", str(path), "--format", "ntnu", "--robot", "ntnu", "--json", str(out)]
+    assert main([*argv, "--plot", str(tmp_path)]) == 0
+    data = json.loads(out.read_text())
+    keys = ("windows", "horizon_s", "engine", "phi_err_median_rad", "phi_err_p90_rad",
+            "baseline_const_velocity_median_rad")  # fmt: skip
+    assert all(k in data for k in keys) and data["engine"] == "analytic"
+    assert (tmp_path / "replay_error.png").exists() and (tmp_path / "replay_trace.png").exists()
+    assert main(["replay", str(path), "--format", "csv"]) == 2  # not a csv: refused, named
+
+
+def test_bad_logs_are_refused_with_a_message_naming_the_problem(tmp_path):
+    empty = tmp_path / "e.log"
+    empty.write_text("nothing here\n")
+    with pytest.raises(UserInputError, match=r"\[inf\]"):
+        read_log(empty, "ntnu")
+    bad = tmp_path / "b.csv"
+    bad.write_text("t,angle\n0,1\n")
+    with pytest.raises(UserInputError, match="theta"):
+        read_log(bad, "csv")
+    with pytest.raises(UserInputError, match="no such file"):
+        read_log(tmp_path / "missing.csv")
+    with pytest.raises(UserInputError, match="--format"):
+        read_log(bad, "excel")
