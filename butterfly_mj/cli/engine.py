@@ -37,18 +37,20 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     Static load, free rolling (energy, phi, slip, normal force), glued-ball pendulum period,
     open-loop driven plates, warnings, centring and step rate; and the fast regime: the closed loop
-    on surov2015 for 60 s from the orbit and from rest, the plates driven along its theta(t),
-    locked plates from phi0 = 0.55."""
+    on surov2015 (--robot ntnu: its own VHC) for 60 s from the orbit and from rest, the plates
+    driven along its theta(t), locked plates from phi0 = 0.55."""
+    from butterfly_mj.model.robots import ROBOT_ORBITS
     from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.studies.validate_mujoco import validate_report
     from controllers import EPISODE_Q, stabilize
 
     params = params_from(args)
+    slow, fast_spec = (OrbitSpec(name) for name in ROBOT_ORBITS[args.robot])
     fast = None
-    if not args.no_fast:  # the fast regime: surov2015 under its sampled-data gains
-        orbit = OrbitSpec("surov2015").plan(params)
+    if not args.no_fast:  # the fast regime under its sampled-data gains
+        orbit = fast_spec.plan(params)
         fast = (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
-    return deliver(args, validate_report(params, fast=fast))
+    return deliver(args, validate_report(params, slow.plan(params), fast=fast))
 
 
 def add_episode(p: argparse.ArgumentParser, *names: str, **defaults) -> None:

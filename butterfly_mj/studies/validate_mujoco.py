@@ -358,8 +358,10 @@ def plot_rolling(rec: dict, mg: float):
     return fig
 
 
-def validate_report(params: RobotParams, *, fast: tuple | None = None) -> Report:
-    """The ``butterfly-mj validate-mujoco`` report (``fast``: see :func:`validate`)."""
-    summary, rec = validate(params, fast=fast)
+def validate_report(
+    params: RobotParams, orbit: PeriodicOrbit | None = None, *, fast: tuple | None = None
+) -> Report:
+    """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``: see :func:`validate`)."""
+    summary, rec = validate(params, orbit, fast=fast)
     figure = lambda: plot_rolling(rec, params.m * params.g)  # noqa: E731
     return Report("validate-mujoco", summary, {"validate_rolling.png": figure})

@@ -18,7 +18,20 @@ def test_validate_mujoco_meets_the_fidelity_bars(tmp_path, monkeypatch, readme_c
     assert main([*argv, "--plot", str(plots)]) == 0
     assert [p.name for p in plots.iterdir()] == ["validate_rolling.png"]
     assert (plots / "validate_rolling.png").stat().st_size > 10_000
+    _assert_the_bars(json.loads(out.read_text()))
+
+
+@pytest.mark.slow
+def test_the_ntnu_robot_meets_the_same_bars(tmp_path):
+    """The real robot's preset (5-term rim, 27 mm gap) on its own VHC for the fast regime."""
+    out = tmp_path / "v.json"
+    assert main(["validate-mujoco", "--robot", "ntnu", "--json", str(out)]) == 0
     v = json.loads(out.read_text())
+    assert v["params"]["R_b"] == 0.0166
+    _assert_the_bars(v)
+
+
+def _assert_the_bars(v):
     assert abs(v["static_Fn_over_mg"] - 1) <= 0.01
     assert v["energy_loss_per_s"] <= 0.005
     assert v["phi_err_max_rad"] <= 0.01

@@ -14,13 +14,19 @@ from pathlib import Path
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.params import RobotParams, load_params
 
-__all__ = ["ROBOTS", "robot_file", "robot_params"]
+__all__ = ["ROBOTS", "ROBOT_ORBITS", "robot_file", "robot_params"]
 
 #: Preset name -> what it is.
 ROBOTS = {
     "report": "Table 2.1 of the report (the default)",
     "ntnu": "the NTNU lab robot: 5-term rim, 27 mm plate gap",
 }
+
+
+#: Preset name -> (slow, fast) orbit presets of :mod:`butterfly_mj.planning.presets` that
+#: validate-mujoco drives and closes the loop on: the report's robot cannot run the NTNU VHC,
+#: and the NTNU robot cannot run Surov's speed (its separatrix is at 1.43 rad/s).
+ROBOT_ORBITS = {"report": ("designed", "surov2015"), "ntnu": ("ntnu", "ntnu")}
 
 
 def robot_file(name: str) -> Path:
