@@ -35,10 +35,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     Simulate the constrained excessive-coordinate model from the report's state (2.28) with the
     ball glued to the plates (a physical pendulum, compared with its elliptic-integral period) or
-    with the plates held (the ball rolling)."""
-    from butterfly_mj.studies.verify import verify_report
+    with the plates held (the ball rolling); --phi0 and --tilt start it elsewhere (at rest)."""
+    from butterfly_mj.studies.verify import VerifySettings, verify_report
 
-    return deliver(args, verify_report(params_from(args), args.scenario, duration=args.duration))
+    settings = from_args(VerifySettings, args)
+    return deliver(args, verify_report(params_from(args), args.scenario, settings))
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -104,10 +105,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.planning.design import DesignSettings
     from butterfly_mj.planning.feasibility import FeasibilityBounds
+    from butterfly_mj.studies.verify import VerifySettings
 
     p = command(sub, "verify", cmd_verify)
     p.add_argument("scenario", choices=["fixed-ball", "fixed-plates"])
-    add_option(p, "--duration", 10.0, "simulated time [s]", lo=0.1, hi=600)
+    add_options(p, VerifySettings)
     add_outputs(p)
     p = command(sub, "plan", cmd_plan)
     add_vhc(p)

@@ -47,7 +47,12 @@ from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.planning.feasibility import invariance_torque
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from butterfly_mj.planning.presets import orbit_from_preset
-from butterfly_mj.studies.verify import INITIAL_STATE, fixed_ball, pendulum_period_closed_form
+from butterfly_mj.studies.verify import (
+    INITIAL_STATE,
+    VerifySettings,
+    fixed_ball,
+    pendulum_period_closed_form,
+)
 
 __all__ = [
     "static_rest",
@@ -159,7 +164,7 @@ def glued_pendulum(params: RobotParams, *, duration: float = 10.0) -> dict[str, 
     y0, y1, y2 = theta[i - 1], theta[i], theta[i + 1]
     peaks = t[i] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * m.opt.timestep
     period = float(np.mean(np.diff(np.concatenate([[0.0], peaks]))))
-    analytic, _ = fixed_ball(params, duration=duration)
+    analytic, _ = fixed_ball(params, VerifySettings(duration=duration))
     excessive = ExcessiveModel(params)
     return {
         "pendulum_period_mujoco_s": period,

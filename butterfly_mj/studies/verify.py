@@ -12,16 +12,25 @@
     The plates held, the ball rolling under gravity from the same state. Also the ball at rest on
     the top waist, whose normal force must be m g (at rest only: erratum 11).
 
+Both start at rest from (theta, phi) = (``tilt``, ``phi0``), by default the report's (0, pi/2);
+from a small phi0 the fixed-plates ball rocks about the top waist, as in the lab robot's
+fixed-plate experiments, and the summary gives its oscillation period (between successive maxima
+of phi) and whether F_n stayed positive (the ball never left the rims).
+
 Energy drift is measured relative to the largest kinetic energy of the run (the energy that is
 exchanged), since the total energy itself is zero at the start (the ball at hinge height).
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ellipk
 
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import ExcessiveRun, simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel
@@ -29,6 +38,7 @@ from butterfly_mj.model.params import RobotParams
 
 __all__ = [
     "INITIAL_STATE",
+    "VerifySettings",
     "SCENARIOS",
     "fixed_ball",
     "fixed_plates",
@@ -41,6 +51,22 @@ Array = NDArray[np.float64]
 
 #: The report's initial condition (2.28): ball at the side tip, everything at rest.
 INITIAL_STATE = np.array([0.0, np.pi / 2, 0.0, 0.0])
+
+
+@dataclasses.dataclass(frozen=True)
+class VerifySettings:
+    """How long, and from where (at rest) a verification scenario runs."""
+
+    duration: float = setting(10.0, "simulated time [s]", lo=0.1, hi=600)
+    phi0: float = setting(float(np.pi / 2), "start ball angle [rad]", lo=-7, hi=7)
+    tilt: float = setting(0.0, "plate angle theta, held or at the start [rad]", lo=-7, hi=7)
+
+    def __post_init__(self) -> None:
+        check(self)
+
+    @property
+    def start(self) -> Array:
+        return np.array([self.tilt, self.phi0, 0.0, 0.0])
 
 
 def _energy_drift(model: ExcessiveModel, run: ExcessiveRun) -> float:
@@ -74,14 +100,18 @@ def pendulum_period_closed_form(params: RobotParams, model: ExcessiveModel, stat
 
 
 def fixed_ball(
-    params: RobotParams, *, duration: float = 10.0, rtol: float = 1e-11, atol: float = 1e-12
-) -> tuple[dict[str, float], ExcessiveRun]:
+    params: RobotParams, settings: VerifySettings | None = None, *, rtol: float = 1e-11,
+    atol: float = 1e-12,
+) -> tuple[dict[str, float], ExcessiveRun]:  # fmt: skip
     """Run the fixed-ball scenario; returns the JSON summary and the run."""
-    model = ExcessiveModel(params)
-    run = simulate_excessive(model, INITIAL_STATE, duration, lock="ball", rtol=rtol, atol=atol)
+    settings = settings or VerifySettings()
+    model, start, duration = ExcessiveModel(params), settings.start, settings.duration
+    run = simulate_excessive(model, start, duration, lock="ball", rtol=rtol, atol=atol)
     peaks = _maxima_times(run.t, run.states[:, 0])
     if peaks.size < 2:
-        raise ValueError(f"duration: {duration} s is too short to see two swings of the pendulum")
+        raise UserInputError(
+            f"--duration: {duration} s is too short to see two swings of the pendulum"
+        )
     # theta starts at a turning point (at rest), so t = 0 is a maximum as well.
     periods = np.diff(np.concatenate([[0.0], peaks]))
     summary = {
@@ -90,23 +120,30 @@ def fixed_ball(
         "Fn_min_N": float(np.min(run.forces[:, 0])),
         "Fn_max_N": float(np.max(run.forces[:, 0])),
         "pendulum_period_s": float(np.mean(periods)),
-        "pendulum_period_closed_form_s": pendulum_period_closed_form(params, model, INITIAL_STATE),
+        "pendulum_period_closed_form_s": pendulum_period_closed_form(params, model, start),
     }
     return summary, run
 
 
 def fixed_plates(
-    params: RobotParams, *, duration: float = 10.0, rtol: float = 1e-11, atol: float = 1e-12
-) -> tuple[dict[str, float], ExcessiveRun]:
+    params: RobotParams, settings: VerifySettings | None = None, *, rtol: float = 1e-11,
+    atol: float = 1e-12,
+) -> tuple[dict[str, float], ExcessiveRun]:  # fmt: skip
     """Run the fixed-plates scenario; returns the JSON summary and the run."""
+    settings = settings or VerifySettings()
     model = ExcessiveModel(params)
-    run = simulate_excessive(model, INITIAL_STATE, duration, lock="theta", rtol=rtol, atol=atol)
+    run = simulate_excessive(model, settings.start, settings.duration, lock="theta", rtol=rtol,
+                             atol=atol)  # fmt: skip
     rest = simulate_excessive(model, np.zeros(4), 1.0, lock="theta", sample_rate=100.0)
+    peaks = _maxima_times(run.t, run.states[:, 1])
     summary = {
         "energy_drift_rel": _energy_drift(model, run),
         "constraint_residual_max": float(np.max(np.abs(run.constraint_error))),
         "Fn_min_N": float(np.min(run.forces[:, 0])),
         "Fn_max_N": float(np.max(run.forces[:, 0])),
+        "Fn_positive": bool(np.min(run.forces[:, 0]) > 0),
+        # phi starts at a turning point (at rest); None when the ball does not swing back twice
+        "oscillation_period_s": float(np.mean(np.diff(peaks))) if peaks.size >= 2 else None,
         "Fn_at_rest_top_over_mg": float(np.mean(rest.forces[:, 0]) / (params.m * params.g)),
     }
     return summary, run
@@ -146,9 +183,13 @@ def plot_run(run: ExcessiveRun, title: str):  # -> matplotlib Figure
 SCENARIOS = {"fixed-ball": fixed_ball, "fixed-plates": fixed_plates}
 
 
-def verify_report(params: RobotParams, scenario: str, *, duration: float = 10.0) -> Report:
+def verify_report(
+    params: RobotParams, scenario: str, settings: VerifySettings | None = None
+) -> Report:
     """The ``butterfly-mj verify`` report of one scenario (:data:`SCENARIOS`)."""
-    summary, run = SCENARIOS[scenario](params, duration=duration)
+    settings = settings or VerifySettings()
+    summary, run = SCENARIOS[scenario](params, settings)
     figure = {f"{scenario}.png": lambda: plot_run(run, f"{scenario}: excessive-coordinate model")}
-    summary = {"scenario": scenario, **summary, "params": params.to_dict()}
+    start = {"phi0": settings.phi0, "tilt": settings.tilt}
+    summary = {"scenario": scenario, **start, **summary, "params": params.to_dict()}
     return Report(f"verify {scenario}", summary, figure)
