@@ -231,6 +231,34 @@ class RobotParams:
                 raise ParameterError(str(exc)) from None
         return dataclasses.replace(self, **kwargs)
 
+    def value_of(self, name: str) -> float:
+        """The value of a settable name (:data:`SETTABLE_NAMES`, ``rim_cosK``, ``rim_sinK``)."""
+        match = _RIM_TERM.match(name)
+        if match:
+            terms = self.rim.cos if match[1] == "cos" else self.rim.sin
+            k = int(match[2])
+            return float(terms[k - 1]) if k <= len(terms) else 0.0
+        if name == "rim_c0":
+            return self.rim.c0
+        if name == "effective_radius":
+            return self.effective_radius
+        if name in _SCALARS or name in ("rim_delta0", "rim_delta2"):
+            return float(getattr(self, name))
+        raise ParameterError(f"{name}: unknown parameter; known names are {_known_names()}")
+
+    def to_toml(self, comment: str = "") -> str:
+        """The parameters as a TOML file that :func:`load_params` reads back (``comment`` on
+        top). Written here: the standard library reads TOML but does not write it, and floats
+        in two tables need no more."""
+        lines = [f"# {line}" for line in comment.splitlines()] + ["[params]"]
+        lines += [f"{name} = {getattr(self, name)!r}" for name in _SCALARS]
+        if self.effective_radius_is_overridden:
+            lines.append(f"effective_radius = {self.effective_radius!r}")
+        rim = self.rim.to_dict()
+        lines += ["", "[params.rim]", f"c0 = {rim['c0']!r}", f"cos = {rim['cos']!r}"]
+        lines.append(f"sin = {rim['sin']!r}")
+        return "\n".join(lines) + "\n"
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary for JSON summaries (includes the derived radius)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in _SCALARS}

@@ -22,13 +22,13 @@ from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.sensing.robot_log import RobotLog
 
-__all__ = ["ENGINES", "replay", "replay_report"]
+__all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts"]
 
 Array = NDArray[np.float64]
 ENGINES = ("analytic", "mujoco")
 
 
-def _window_starts(log: RobotLog, horizon: float, stride: float) -> Array:
+def window_starts(log: RobotLog, horizon: float, stride: float) -> Array:
     lo, hi = log.span
     edge = max(log.plate_window_s, log.ball_window_s)  # the smoothing's end effects
     starts = np.arange(lo + edge, hi - horizon - edge, stride)
@@ -39,11 +39,15 @@ def _window_starts(log: RobotLog, horizon: float, stride: float) -> Array:
     return starts
 
 
-def _predict_analytic(params: RobotParams, log: RobotLog, starts: Array, taus: Array) -> Array:
-    """phi at ``starts[:, None] + taus`` [rad], shape (windows, len(taus))."""
+def predict_analytic(
+    params: RobotParams, log: RobotLog, starts: Array, taus: Array, *, geometry=None
+) -> Array:
+    """phi at ``starts[:, None] + taus`` [rad], shape (windows, len(taus)), by the analytic ball
+    equation under the log's plate motion (``geometry``: the rim geometry of ``params``, built
+    when not given)."""
     from scipy.integrate import solve_ivp
 
-    model = GeneralizedModel(params)
+    model = GeneralizedModel(params, geometry)
     n = starts.size
     phi0, dphi0 = log.ball(starts)
 
@@ -104,9 +108,9 @@ def replay(
         raise UserInputError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     if not 0.0 < horizon <= 10.0:
         raise UserInputError(f"--horizon: must lie in (0, 10] s, got {horizon}")
-    starts = _window_starts(log, horizon, stride or horizon / 2)
+    starts = window_starts(log, horizon, stride or horizon / 2)
     taus = np.linspace(0.0, horizon, 26)
-    predict = _predict_analytic if engine == "analytic" else _predict_mujoco
+    predict = predict_analytic if engine == "analytic" else _predict_mujoco
     predicted = predict(params, log, starts, taus)
     measured = log.ball(starts[:, None] + taus)[0]
     phi0, dphi0 = log.ball(starts)

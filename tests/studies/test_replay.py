@@ -115,3 +115,27 @@ def test_bad_logs_are_refused_with_a_message_naming_the_problem(tmp_path):
         read_log(tmp_path / "missing.csv")
     with pytest.raises(UserInputError, match="--format"):
         read_log(bad, "excel")
+
+
+@pytest.mark.slow
+def test_fit_recovers_the_ball_from_a_log(ntnu_run, tmp_path):
+    """Starting 3 % off in R_b and 15 % off in J_b, the fit over replay windows finds the robot
+    that made the log (measured: R_b -0.1 %, J_b -0.7 %) and the held-out error falls to the
+    level of the true parameters."""
+    from butterfly_mj.model.params import load_params
+    from butterfly_mj.studies.fit import fit
+
+    params, t, states = ntnu_run
+    path = tmp_path / "run.log"
+    write_ntnu(path, _ntnu_columns(params, t, states))
+    log = read_log(path, "ntnu")
+    start = params.replace(R_b=params.R_b * 1.03, J_b=params.J_b * 0.85)
+    result = fit(start, [log], ["R_b", "J_b"])
+    assert result["fitted"]["R_b"] == pytest.approx(params.R_b, rel=0.005)
+    assert result["fitted"]["J_b"] == pytest.approx(params.J_b, rel=0.03)
+    truth = replay(params, log, horizon=0.5)["phi_err_median_rad"]
+    assert result["holdout_median_rad"]["before"] > 10 * result["holdout_median_rad"]["after"]
+    assert result["holdout_median_rad"]["after"] < 2 * truth
+    toml = tmp_path / "fitted.toml"
+    toml.write_text(result["params"].to_toml("fitted"))
+    assert load_params(toml) == result["params"]
