@@ -22,7 +22,7 @@ from butterfly_mj.model.params import ParameterError, RobotParams, is_settable
 from butterfly_mj.sensing.robot_log import RobotLog
 from butterfly_mj.studies.replay import predict_analytic, window_starts
 
-__all__ = ["fit"]
+__all__ = ["fit", "fit_report"]
 
 Array = NDArray[np.float64]
 #: Parameters that move the rim's offset curve (the geometry is rebuilt when one is free).
@@ -117,3 +117,19 @@ def fit(
         "cost": float(sol.cost),
         "status": sol.message,
     }  # fmt: skip
+
+
+def fit_report(base: RobotParams, logs: Sequence[RobotLog], free: Sequence[str], **kwargs: Any):
+    """The ``butterfly-mj fit`` report; its ``log`` writer saves the fitted parameters as TOML
+    (``STEM.toml``, loadable with ``--params``)."""
+    from butterfly_mj.io import Report
+
+    result = fit(base, logs, free, **kwargs)
+    fitted: RobotParams = result.pop("params")
+    summary = {**result, "params": fitted.to_dict(), "logs": [log.describe() for log in logs]}
+    note = f"butterfly-mj fit of {', '.join(free)} on {len(logs)} log(s)"
+
+    def write(outputs, stem) -> None:
+        outputs.stage(stem.with_suffix(".toml"), lambda tmp: tmp.write_text(fitted.to_toml(note)))
+
+    return Report(f"fit {', '.join(free)}", summary, {}, write)
