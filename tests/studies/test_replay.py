@@ -123,19 +123,21 @@ def test_fit_recovers_the_ball_from_a_log(ntnu_run, tmp_path):
     that made the log (measured: R_b -0.1 %, J_b -0.7 %) and the held-out error falls to the
     level of the true parameters."""
     from butterfly_mj.model.params import load_params
-    from butterfly_mj.studies.fit import fit
+    from butterfly_mj.studies.fit import fit_report
 
     params, t, states = ntnu_run
     path = tmp_path / "run.log"
     write_ntnu(path, _ntnu_columns(params, t, states))
     log = read_log(path, "ntnu")
     start = params.replace(R_b=params.R_b * 1.03, J_b=params.J_b * 0.85)
-    result = fit(start, [log], ["R_b", "J_b"])
+    report = fit_report(start, [log], ["R_b", "J_b"])
+    result = report.summary
     assert result["fitted"]["R_b"] == pytest.approx(params.R_b, rel=0.005)
     assert result["fitted"]["J_b"] == pytest.approx(params.J_b, rel=0.03)
     truth = replay(params, log, horizon=0.5)["phi_err_median_rad"]
     assert result["holdout_median_rad"]["before"] > 10 * result["holdout_median_rad"]["after"]
     assert result["holdout_median_rad"]["after"] < 2 * truth
-    toml = tmp_path / "fitted.toml"
-    toml.write_text(result["params"].to_toml("fitted"))
-    assert load_params(toml) == result["params"]
+    report.publish(log_stem=tmp_path / "fitted", quiet=True)
+    fitted = load_params(tmp_path / "fitted.toml")
+    assert (fitted.R_b, fitted.J_b) == (result["fitted"]["R_b"], result["fitted"]["J_b"])
+    assert fitted.rim == params.rim and fitted.m == params.m
