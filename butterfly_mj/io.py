@@ -290,7 +290,17 @@ class Report:
     exit_code: int = 0
 
     #: Summary entries left to the JSON (too long for a terminal).
-    LONG = ("params", "details", "table", "calibration", "camera")
+    LONG = (
+        "params",
+        "details",
+        "table",
+        "calibration",
+        "camera",
+        "error_vs_horizon",
+        "trace",
+        "log",
+        "logs",
+    )
 
     def publish(
         self,
