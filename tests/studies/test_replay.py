@@ -127,7 +127,8 @@ def test_fit_recovers_the_ball_from_a_log(ntnu_run, tmp_path):
 
     params, t, states = ntnu_run
     path = tmp_path / "run.log"
-    write_ntnu(path, _ntnu_columns(params, t, states))
+    first = t < 16.0  # 16 s of the run: enough windows, half the fit's time
+    write_ntnu(path, _ntnu_columns(params, t[first], states[first]))
     log = read_log(path, "ntnu")
     start = params.replace(R_b=params.R_b * 1.03, J_b=params.J_b * 0.85)
     report = fit_report(start, [log], ["R_b", "J_b"])
