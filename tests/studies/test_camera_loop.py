@@ -62,10 +62,10 @@ def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_comma
 
 @pytest.mark.slow
 def test_a_finer_faster_camera_holds_it_tighter(params, designed, controller):
-    """1280 x 960 at 180 Hz (measured over 60 s: 0.017 with the max-margin detector, 0.19 mrad per
-    frame; 0.040 with the least-squares one; 7.3 CPU s per simulated s). The
-    test runs 30 s: the loop has converged from rest by 20 s, and a minute costs 7 minutes."""
-    s = _run(params, designed, controller, 30.0, sensor="camera", camera_size=(1280, 960),
+    """1280 x 960 at 180 Hz (measured from rest: 0.017 over 60 s, 0.026 over 20 s, with the
+    max-margin detector, 0.19 mrad per frame; 0.040 over 60 s with the least-squares one; 7.3 CPU
+    s per simulated s). The test runs 20 s: a minute costs 7 minutes."""
+    s = _run(params, designed, controller, 20.0, sensor="camera", camera_size=(1280, 960),
              camera=CameraModel(rate_hz=180))  # fmt: skip
     assert s["terminated_reason"] is None and not s["lost_contact"]
     assert s["transverse_norm_last_period"] <= 0.05
