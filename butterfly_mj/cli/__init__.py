@@ -4,9 +4,9 @@ Every command prints a summary on stdout and takes ``--json FILE``, ``--plot DIR
 draws figures) and, where it logs, ``--log STEM``; outputs are checked before any work and are all
 published at the end (a failed or interrupted run leaves none). Bad input is reported on stderr in
 one line naming the flag, with exit code 2; a computation without an answer (no stabilising
-gain) exits 1; SIGINT and SIGTERM end
-with 130 and 143. Parameters come from a robot preset (``--robot``), optionally a TOML file
-(``--params FILE``) and per-field overrides (``--param name=value``, repeatable).
+gain) exits 1; SIGINT and SIGTERM end with 130 and 143. Parameters come from a robot preset
+(``--robot``), optionally a TOML file (``--params FILE``) and per-field overrides
+(``--param name=value``, repeatable).
 """
 
 from __future__ import annotations

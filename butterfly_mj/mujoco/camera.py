@@ -166,11 +166,11 @@ class BallCamera:
             return None
         (u0, v0), r0 = cv2.minEnclosingCircle(blob)
         inner, outer = self._edge_pairs(mask, rgb, (u0, v0), r0)
-        fit = None
+        edge, fit = 0.5 * (inner + outer), None  # the pairs' midpoints: on the edge to half a px
         if len(inner) >= self.MIN_POINTS:
-            fit = _max_margin_circle(inner, outer, _algebraic_circle(0.5 * (inner + outer)))
+            fit = _max_margin_circle(inner, outer, _algebraic_circle(edge))
         if fit is not None:
-            (u, v, r), edge = fit, 0.5 * (inner + outer)
+            u, v, r = fit
         else:  # too little background-facing outline: the enclosing circle
             u, v, r, edge = u0, v0, r0, np.zeros((0, 2))
         scale = self._z / self._f

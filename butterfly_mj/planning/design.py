@@ -34,6 +34,7 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from scipy.optimize import minimize
 from tqdm import tqdm
 
 from butterfly_mj.errors import UserInputError
@@ -357,8 +358,6 @@ def design_orbit(
         x0 = [best.a, best.b] if fam == "report" else [best.a]
         step = [0.02, 0.01] if fam == "report" else [0.005]
         simplex = np.vstack([x0] + [np.array(x0) + np.diag(step)[i] for i in range(len(x0))])
-        from scipy.optimize import minimize  # lazily: 0.3 s of import
-
         res = minimize(
             cost,
             x0,

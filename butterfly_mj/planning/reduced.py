@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
+from scipy.optimize import brentq
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.geometry import RimGeometry
@@ -48,15 +49,13 @@ def _sign_changes(f, grid: Array) -> list[float]:
     grid = grid - 0.5 * (grid[1] - grid[0])
     values = f(grid)
     idx = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) <= 0)
-    from scipy import optimize  # lazily: 0.3 s of import a cached episode does not need
-
     roots = []
     for i in idx:
         a, b = grid[i], grid[i + 1]
         if values[i] == 0.0:
             roots.append(float(a))
         elif values[i + 1] != 0.0:
-            root = optimize.brentq(lambda x: float(f(np.array([x]))[0]), a, b, xtol=1e-14)
+            root = brentq(lambda x: float(f(np.array([x]))[0]), a, b, xtol=1e-14)
             roots.append(float(root))
     wrapped = {round(float(np.mod(r, TWO_PI)), 10) for r in roots}
     return sorted({0.0 if abs(r - TWO_PI) < 1e-9 or abs(r) < 1e-10 else r for r in wrapped})
