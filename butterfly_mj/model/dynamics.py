@@ -37,6 +37,8 @@ from butterfly_mj.model.xp import VECTOR
 
 __all__ = [
     "InertiaConstants",
+    "ROLLING_SIGN_SCALE",
+    "dissipation_terms",
     "drift_and_input",
     "geometry_columns",
     "GeneralizedModel",
@@ -57,7 +59,10 @@ class InertiaConstants:
     m, mg : ball mass [kg] and weight [N];
     i0 : J_p + J_b [kg m^2], M11 without the ball's orbital part;
     jb_over_r : J_b / R [kg m];
-    m_eff : m + J_b / R^2 [kg], translational plus rolling inertia of the ball.
+    m_eff : m + J_b / R^2 [kg], translational plus rolling inertia of the ball;
+    radius : R [m], the rolling radius;
+    ball_damping [N m s/rad], rolling_resistance [m] : the dissipation (RobotParams);
+    dissipative : True when either is nonzero (else the conservative equations run unchanged).
     """
 
     m: float
@@ -65,11 +70,54 @@ class InertiaConstants:
     i0: float
     jb_over_r: float
     m_eff: float
+    radius: float = 1.0
+    ball_damping: float = 0.0
+    rolling_resistance: float = 0.0
+    dissipative: bool = False
 
     @classmethod
     def of(cls, p: RobotParams) -> InertiaConstants:
         R = p.effective_radius
-        return cls(p.m, p.m * p.g, p.J_p + p.J_b, p.J_b / R, p.m + p.J_b / R**2)
+        return cls(
+            p.m, p.m * p.g, p.J_p + p.J_b, p.J_b / R, p.m + p.J_b / R**2,
+            R, p.ball_damping, p.rolling_resistance, p.dissipative,
+        )  # fmt: skip
+
+
+#: Relative spin [rad/s] over which the rolling resistance's sign is smoothed (tanh): MuJoCo's
+#: rolling friction is a soft constraint too, and a discontinuous sign would stall solve_ivp.
+ROLLING_SIGN_SCALE = 0.01
+
+
+def dissipation_terms(
+    k: InertiaConstants, geo: tuple[Any, ...], theta: Any, dtheta: Any, dphi: Any, xp
+) -> tuple[Any, Any, Any, Any, Any]:
+    """The dissipation in the generalized equations: ``(Q_theta, Q_phi, e, fn0, fn_theta)``.
+
+    The viscous spin damping gives the generalized forces (Q_theta, Q_phi) of the Rayleigh
+    function (ball_damping / 2) omega_b^2, omega_b = theta' - s' phi' / R. The rolling
+    resistance is the torque -rolling_resistance * F_n * sign(psi') on the ball's spin psi'
+    = -s' phi' / R relative to the plates (smoothed, :data:`ROLLING_SIGN_SCALE`); its
+    generalized force on phi is ``e * F_n``, and the normal force is affine in theta'' (the
+    ball's Newton law along n_out, where phi'' has no share since tau . n_out = 0):
+    ``F_n = fn0 + fn_theta * theta''``.
+    """
+    ds, dds, x1, x3, x5, x10, rx, ry, tx, ty, curvature = geo
+    R = k.radius
+    spin_rate = ds * dphi / R  # s' / R: minus the spin relative to the plates
+    omega = dtheta - spin_rate
+    q_theta = -k.ball_damping * omega
+    q_phi = k.ball_damping * omega * ds / R
+    e = -k.rolling_resistance * xp.tanh(spin_rate / ROLLING_SIGN_SCALE) * ds / R
+    s_dot = ds * dphi
+    c, s = xp.cos(theta), xp.sin(theta)
+    fn0 = k.m * (
+        dtheta * dtheta * (rx * ty - ry * tx)
+        + 2.0 * dtheta * s_dot
+        - s_dot * s_dot * curvature
+        + k.mg / k.m * (c * tx - s * ty)
+    )
+    return q_theta, q_phi, e, fn0, k.m * (rx * tx + ry * ty)
 
 
 def mass_entries(k: InertiaConstants, ds: Any, x1: Any, x10: Any) -> tuple[Any, Any, Any]:
@@ -102,26 +150,38 @@ def drift_and_input(
     ``xp`` so that it serves one state in Python floats (``SCALAR``, the controller's hot path)
     and arrays of states (``VECTOR``).
 
+    With dissipation (:func:`dissipation_terms`) the generalized forces join the right-hand
+    side, and the rolling resistance's share ``e * fn_theta * theta''`` moves to the left: the
+    second row's theta'' coefficient becomes ``M21 - e * fn_theta`` (so q'' stays affine in u).
+
     Parameters
     ----------
     geo : tuple
-        (ds, dds, x1, x3, x5, x10, rho_x, rho_y, tau_x, tau_y) at phi (floats or arrays).
+        (ds, dds, x1, x3, x5, x10, rho_x, rho_y, tau_x, tau_y, curvature) at phi (floats or
+        arrays; :func:`geometry_columns`).
     """
-    ds, dds, x1, x3, x5, x10, rx, ry, tx, ty = geo
+    ds, dds, x1, x3, x5, x10, rx, ry, tx, ty, _ = geo
     m11, m12, m22 = mass_entries(k, ds, x1, x10)
     d11, d12, d22 = mass_derivative_entries(k, ds, dds, x1, x3, x5)
     c, s = xp.cos(theta), xp.sin(theta)
     r1 = -(d11 * dtheta * dphi + d12 * dphi * dphi) - k.mg * (c * rx - s * ry)
     r2 = -(-0.5 * d11 * dtheta * dtheta + 0.5 * d22 * dphi * dphi) - k.mg * ds * (s * tx + c * ty)
-    det = m11 * m22 - m12 * m12
-    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det, m22 / det, -m12 / det
+    if not k.dissipative:
+        det = m11 * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det, m22 / det, -m12 / det
+    q_theta, q_phi, e, fn0, fn_theta = dissipation_terms(k, geo, theta, dtheta, dphi, xp)
+    r1 = r1 + q_theta
+    r2 = r2 + q_phi + e * fn0
+    m21 = m12 - e * fn_theta
+    det = m11 * m22 - m12 * m21
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det, m22 / det, -m21 / det
 
 
 def geometry_columns(geo: GeometryAt) -> tuple[Array, ...]:
     """The geometry tuple :func:`drift_and_input` takes, from evaluated geometry."""
     return (
         geo.ds, geo.dds, geo.x1, geo.x3, geo.x5, geo.x10,
-        geo.rho[..., 0], geo.rho[..., 1], geo.tau[..., 0], geo.tau[..., 1],
+        geo.rho[..., 0], geo.rho[..., 1], geo.tau[..., 0], geo.tau[..., 1], geo.curvature,
     )  # fmt: skip
 
 
@@ -198,7 +258,16 @@ class GeneralizedModel:
         geo = self.geometry.evaluate(phi)
         M = self.mass_matrix(phi, geo)
         rhs = self.coriolis(phi, dtheta, dphi, geo)[..., 1] + self.gravity(theta, phi, geo)[..., 1]
-        return -(M[..., 1, 0] * np.asarray(ddtheta, float) + rhs) / M[..., 1, 1]
+        m21 = M[..., 1, 0]
+        if self.constants.dissipative:
+            _, q_phi, e, fn0, fn_theta = self._dissipation(geo, theta, dtheta, dphi)
+            rhs, m21 = rhs - q_phi - e * fn0, m21 - e * fn_theta
+        return -(m21 * np.asarray(ddtheta, float) + rhs) / M[..., 1, 1]
+
+    def _dissipation(self, geo: GeometryAt, theta, dtheta, dphi) -> tuple[Array, ...]:
+        """:func:`dissipation_terms` on evaluated geometry."""
+        cols = geometry_columns(geo)
+        return dissipation_terms(self.constants, cols, theta, dtheta, dphi, VECTOR)
 
     def inverse_torque(self, state: ArrayLike, ddtheta: ArrayLike) -> Array:
         """The plate torque that gives the plates the acceleration ``ddtheta`` [N m] (first row,
@@ -209,6 +278,8 @@ class GeneralizedModel:
         M = self.mass_matrix(phi, geo)
         ddphi = self.ball_acceleration(x, ddtheta)
         bias = self.coriolis(phi, dtheta, dphi, geo)[..., 0] + self.gravity(theta, phi, geo)[..., 0]
+        if self.constants.dissipative:
+            bias = bias - self._dissipation(geo, theta, dtheta, dphi)[0]
         return M[..., 0, 0] * np.asarray(ddtheta, float) + M[..., 0, 1] * ddphi + bias
 
     def split_dynamics(self, state: ArrayLike) -> tuple[Array, Array]:
@@ -243,8 +314,10 @@ class GeneralizedModel:
         rhs = -self.coriolis(phi, dtheta, dphi, geo) - self.gravity(theta, phi, geo)
         zero = np.zeros_like(phi)
         if lock == "theta":
-            return np.stack([zero, rhs[..., 1] / M[..., 1, 1]], axis=-1)
+            return np.stack([zero, self.ball_acceleration(x, zero)], axis=-1)
         if lock == "phi":
+            if self.constants.dissipative:
+                rhs = rhs + np.stack(self._dissipation(geo, theta, dtheta, dphi)[:2], axis=-1)
             return np.stack([(rhs[..., 0] + torque) / M[..., 0, 0], zero], axis=-1)
         raise ValueError(f"lock: expected None, 'theta' or 'phi', got {lock!r}")
 
@@ -389,6 +462,13 @@ class ExcessiveModel:
         rhs = np.zeros(shape + (4 + k,))
         rhs[..., :4] = -h
         rhs[..., 0] += torque
+        p = self.params
+        if p.ball_damping > 0:  # the torque -c omega_b on the ball's spin theta' + psi'
+            drag = p.ball_damping * (dq[..., 0] + dq[..., 3])
+            rhs[..., 0] -= drag
+            rhs[..., 3] -= drag
+        if p.rolling_resistance > 0:  # -mu F_n sign(psi') on psi: F_n = lambda_0 moves left
+            kkt[..., 3, 4] += p.rolling_resistance * np.tanh(dq[..., 3] / ROLLING_SIGN_SCALE)
         zeta, omega = baumgarte
         rhs[..., 4:] = -2 * zeta * omega * np.einsum("ij,...j->...i", W, dq)
         if constraint_error is not None:

@@ -44,6 +44,7 @@ __all__ = [
     "ParameterError",
     "RobotParams",
     "SETTABLE_NAMES",
+    "DISSIPATION",
     "load_params",
     "parse_param_overrides",
     "is_settable",
@@ -55,9 +56,13 @@ class ParameterError(UserInputError):
 
 
 _SCALARS = ("m", "J_b", "J_p", "R_b", "d", "g")
+#: The dissipation coefficients: zero (a conservative robot, the report's) or positive.
+DISSIPATION = ("ball_damping", "rolling_resistance")
 #: Names a user may set (plus rim_cosK, rim_sinK for any K >= 1); ``effective_radius`` maps to
 #: the explicit override.
-SETTABLE_NAMES = (*_SCALARS, "rim_delta0", "rim_delta2", "rim_c0", "effective_radius")
+SETTABLE_NAMES = (
+    *_SCALARS, *DISSIPATION, "rim_delta0", "rim_delta2", "rim_c0", "effective_radius"
+)  # fmt: skip
 _RIM_TERM = re.compile(r"^rim_(cos|sin)([1-9][0-9]?)$")
 
 
@@ -93,6 +98,13 @@ class RobotParams:
         The rim delta(v) [m]; default the report's delta0 - delta2 cos 2v.
     effective_radius_override : float or None
         Explicit rolling radius [m]; ``None`` derives it from R_b and d.
+    ball_damping : float
+        Viscous damping of the ball's spin [N m s/rad]: a torque -ball_damping * omega_b on
+        the ball (air drag and the like); 0 by default.
+    rolling_resistance : float
+        Rolling-resistance length [m]: a torque of rolling_resistance * F_n (the in-plane
+        normal force) on the ball that opposes its rolling relative to the plates; 0 by
+        default.
     """
 
     m: float = 3.0e-3
@@ -103,6 +115,8 @@ class RobotParams:
     g: float = 9.81
     rim: RimSeries = RimSeries.report(0.1095, 0.0405)
     effective_radius_override: float | None = None
+    ball_damping: float = 0.0
+    rolling_resistance: float = 0.0
 
     def __post_init__(self) -> None:
         for name in _SCALARS:
@@ -113,6 +127,13 @@ class RobotParams:
                 raise ParameterError(f"{name}: must be finite, got {value!r}")
             if value <= 0:
                 raise ParameterError(f"{name}: must be positive, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in DISSIPATION:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{name}: must be a real number, got {value!r}")
+            if not (math.isfinite(value) and value >= 0):
+                raise ParameterError(f"{name}: must be zero or positive and finite, got {value!r}")
             object.__setattr__(self, name, float(value))
         if not isinstance(self.rim, RimSeries):
             raise ParameterError(f"rim: must be a RimSeries, got {type(self.rim).__name__}")
@@ -194,6 +215,15 @@ class RobotParams:
         """Minus the cos 2v coefficient [m] (the report's delta2)."""
         return -self.rim.cos[1] if len(self.rim.cos) > 1 else 0.0
 
+    @property
+    def dissipative(self) -> bool:
+        """True when any dissipation coefficient is nonzero."""
+        return self.ball_damping > 0 or self.rolling_resistance > 0
+
+    def conservative(self) -> RobotParams:
+        """These parameters without dissipation (what the motion planning assumes)."""
+        return dataclasses.replace(self, ball_damping=0.0, rolling_resistance=0.0)
+
     # ------------------------------------------------------------------ copies
     def replace(self, **changes: Any) -> RobotParams:
         """Return a validated copy with some fields changed.
@@ -242,7 +272,7 @@ class RobotParams:
             return self.rim.c0
         if name == "effective_radius":
             return self.effective_radius
-        if name in _SCALARS or name in ("rim_delta0", "rim_delta2"):
+        if name in _SCALARS or name in DISSIPATION or name in ("rim_delta0", "rim_delta2"):
             return float(getattr(self, name))
         raise ParameterError(f"{name}: unknown parameter; known names are {_known_names()}")
 
@@ -254,6 +284,7 @@ class RobotParams:
         lines += [f"{name} = {getattr(self, name)!r}" for name in _SCALARS]
         if self.effective_radius_is_overridden:
             lines.append(f"effective_radius = {self.effective_radius!r}")
+        lines += [f"{n} = {getattr(self, n)!r}" for n in DISSIPATION if getattr(self, n)]
         rim = self.rim.to_dict()
         lines += ["", "[params.rim]", f"c0 = {rim['c0']!r}", f"cos = {rim['cos']!r}"]
         lines.append(f"sin = {rim['sin']!r}")
@@ -267,6 +298,7 @@ class RobotParams:
         out["rim"] = self.rim.to_dict()
         out["effective_radius"] = self.effective_radius
         out["effective_radius_overridden"] = self.effective_radius_is_overridden
+        out.update({name: getattr(self, name) for name in DISSIPATION})
         return out
 
 

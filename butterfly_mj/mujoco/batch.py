@@ -58,6 +58,12 @@ class BatchRunner:
     ) -> None:
         if nsim < 1:
             raise UserInputError(f"nsim: must be at least 1, got {nsim}")
+        if params.rolling_resistance > 0:
+            raise UserInputError(
+                "rolling_resistance: batched runs do not apply the rolling resistance (a torque"
+                " the single simulation applies before each step); set it to 0 or run episodes"
+                " one at a time"
+            )
         self.params, self.model, self.nsim = params, model, nsim
         self.batch = mujoco.batch.Batch(model, nsim, nthread)
         self.geometry = RimGeometry.from_params(params)

@@ -31,7 +31,14 @@ from butterfly_mj import cache
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.params import RobotParams
 
-__all__ = ["MujocoModelError", "ModelVariant", "packaged_model_dir", "model_folder", "load_model"]
+__all__ = [
+    "MujocoModelError",
+    "ModelVariant",
+    "packaged_model_dir",
+    "model_folder",
+    "load_model",
+    "apply_dissipation",
+]
 
 MANIFEST = "manifest.json"
 SOURCE_MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "butterfly_robot"
@@ -105,9 +112,23 @@ def load_model(
     given folder instead. ``variant``: ``torque_limit``, ``plates_locked``, ``collision``,
     ``polygon_pieces`` and the contact settings of :func:`~butterfly_mj.mujoco.mjcf.robot_xml`."""
     if model_dir is not None:
-        return compile_scene(Path(model_dir) / "scene.xml", params)
-    with model_folder(params, **variant) as folder:
-        return compile_scene(folder / "scene.xml", params)
+        return apply_dissipation(compile_scene(Path(model_dir) / "scene.xml", params), params)
+    # The model folder holds the conservative robot; the dissipation is set on the compiled model.
+    with model_folder(params.conservative(), **variant) as folder:
+        return apply_dissipation(compile_scene(folder / "scene.xml", params), params)
+
+
+def apply_dissipation(model: mujoco.MjModel, params: RobotParams) -> mujoco.MjModel:
+    """Set the ball's spin damping of ``params`` on a compiled ``model`` (in place; returned):
+    the damping of the ball's three rotational degrees of freedom, which MuJoCo integrates
+    implicitly. (The rolling resistance is a torque the runtime applies before each step,
+    :class:`~butterfly_mj.mujoco.runtime.ButterflyMujoco`.) With zero the model is left as
+    compiled."""
+    if params.ball_damping > 0:
+        ball = model.joint("ball")
+        start = int(ball.dofadr[0]) + 3
+        model.dof_damping[start : start + 3] = params.ball_damping
+    return model
 
 
 def _canonical(variant: dict[str, Any]) -> dict[str, Any]:

@@ -10,7 +10,7 @@ drives the C functions of ``_native.c`` (built with the package when a C compile
 through ctypes; they repeat the Python operation for operation, so an episode is bit-identical
 either way (a test checks it), about twice as fast. :func:`period_steps` picks the native path
 unless the extension is missing, was built against other MuJoCo headers than the MuJoCo
-loaded, or ``BUTTERFLY_MJ_NATIVE=0`` is set.
+loaded, or ``BUTTERFLY_MJ_NATIVE=0`` is set, and for a ball with rolling resistance.
 """
 
 from __future__ import annotations
@@ -219,6 +219,8 @@ class PythonSteps:
 def period_steps(sim: ButterflyMujoco, *, native: bool = True) -> PythonSteps | NativeSteps:
     """The physics steps of ``sim``'s control periods: native when available (and asked)."""
     lib = _library() if native else None
-    if lib is None or not sim.tangent_boxes or len(sim.rim._terms) > MAX_TERMS:
+    # The rolling resistance (a torque applied before each step) is in the Python path only.
+    plain = sim.tangent_boxes and len(sim.rim._terms) <= MAX_TERMS and not sim.rolling_resistance
+    if lib is None or not plain:
         return PythonSteps(sim)
     return NativeSteps(sim, *lib)

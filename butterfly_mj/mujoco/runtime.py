@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.dynamics import ROLLING_SIGN_SCALE
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import SCALAR
@@ -105,6 +106,8 @@ class ButterflyMujoco:
         self._last_phi = 0.0
         self._tangent = (1.0, 0.0)  # unit rim tangent at the posed contact, plate frame
         self._posed_theta = 0.0  # plate angle of the state the boxes were posed for
+        # Rolling resistance: a torque applied before every step (see _resist_rolling).
+        self.rolling_resistance = params.rolling_resistance
         self._penetration = self._settled_penetration()
         mujoco.mj_resetData(m, d)
 
@@ -178,6 +181,8 @@ class ButterflyMujoco:
         """Pose the boxes for the plate-frame ball state (see :func:`contact.plate_frame`) at
         plate angle ``theta``; the tangent and angle are kept for projecting the forces MuJoCo
         solves at this state."""
+        if self.rolling_resistance > 0:  # the forces of the last step, at its pose
+            self._resist_rolling(self.contact_forces()[0], dtheta)
         v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(
             self.rim, cx, cy, self._vartheta, self.box_depth, SCALAR
         )
@@ -196,6 +201,26 @@ class ButterflyMujoco:
             )  # fmt: skip
             for row in self._solimp:
                 row[0] = d
+
+    def _resist_rolling(self, normal: float, dtheta: float) -> None:
+        """Apply the rolling resistance for the next step: the torque -mu F_n tanh(psi' / eps)
+        about the hinge axis on the ball and its reaction on the plates, with psi' the ball's
+        spin relative to the plates, F_n the in-plane normal force the last step solved (one
+        step old) and eps :data:`ROLLING_SIGN_SCALE`, as in the analytic model.
+
+        The in-plane F_n, not the contacts' own normal forces: the ball is wedged between two
+        plate edges, and how MuJoCo splits the wedge's load between their normal and
+        out-of-plane friction forces changes as the ball rolls (their sum over F_n was measured
+        1.72 at rest and 2.36 rolling), which the rolling model does not describe. Applied, not
+        MuJoCo's condim-6 rolling friction: with this model's soft contacts, a rolling friction
+        that stays saturated while the ball rolls drifts the ball off the contact boxes (the
+        contact dropped within 0.2 s at mu = 1e-4 m, with or without noslip iterations)."""
+        d = self.data
+        spin = self.ball_spin() - dtheta
+        torque = -self.rolling_resistance * normal * math.tanh(spin / ROLLING_SIGN_SCALE)
+        d.xfrc_applied[self.ball_body, 5] = torque
+        if self.has_hinge:
+            d.qfrc_applied[self.hinge_dof] = -torque
 
     # ------------------------------------------------------------------ stepping
     def step(self, torque: float = 0.0) -> None:

@@ -15,7 +15,9 @@
 Both start at rest from (theta, phi) = (``tilt``, ``phi0``), by default the report's (0, pi/2);
 from a small phi0 the fixed-plates ball rocks about the top waist, as in the lab robot's
 fixed-plate experiments, and the summary gives its oscillation period (between successive maxima
-of phi) and whether F_n stayed positive (the ball never left the rims).
+of phi), whether F_n stayed positive (the ball never left the rims) and, for a ball with
+dissipation (``ball_damping``, ``rolling_resistance``), the energy it loses per swing (the real
+ball loses about 30 %).
 
 Energy drift is measured relative to the largest kinetic energy of the run (the energy that is
 exchanged), since the total energy itself is zero at the start (the ball at hinge height).
@@ -42,6 +44,7 @@ __all__ = [
     "SCENARIOS",
     "fixed_ball",
     "fixed_plates",
+    "energy_loss_per_swing",
     "pendulum_period_closed_form",
     "plot_run",
     "verify_report",
@@ -84,6 +87,27 @@ def _maxima_times(t: Array, y: Array) -> Array:
     denom = y0 - 2 * y1 + y2
     offset = np.where(denom != 0, 0.5 * (y0 - y2) / np.where(denom == 0, 1, denom), 0.0)
     return t[i] + offset * (t[1] - t[0])
+
+
+def energy_loss_per_swing(model: ExcessiveModel, run: ExcessiveRun) -> float | None:
+    """Mean fraction of the swing energy lost from one turning point of phi to the next (a
+    swing: half an oscillation), or None with fewer than two turning points.
+
+    The swing energy at a turning point (the ball at rest) is its potential energy above the
+    lowest potential of the plates' held angle over the run's range of phi."""
+    phi = run.states[:, 1]
+    turns = np.flatnonzero(np.diff(np.sign(run.states[:, 3])) != 0) + 1
+    turns = turns[turns < phi.size]
+    if turns.size < 2:
+        return None
+    theta = float(run.states[0, 0])
+    grid = np.linspace(phi.min(), phi.max(), 2001)
+    geo = model.geometry.evaluate(grid)
+    height = np.sin(theta) * geo.rho[:, 0] + np.cos(theta) * geo.rho[:, 1]
+    geo_turns = model.geometry.evaluate(phi[turns])
+    above = np.sin(theta) * geo_turns.rho[:, 0] + np.cos(theta) * geo_turns.rho[:, 1]
+    swing = above - height.min()
+    return float(np.mean(1.0 - swing[1:] / swing[:-1]))
 
 
 def pendulum_period_closed_form(params: RobotParams, model: ExcessiveModel, state: Array) -> float:
@@ -144,6 +168,8 @@ def fixed_plates(
         "Fn_positive": bool(np.min(run.forces[:, 0]) > 0),
         # phi starts at a turning point (at rest); None when the ball does not swing back twice
         "oscillation_period_s": float(np.mean(np.diff(peaks))) if peaks.size >= 2 else None,
+        # with dissipation (ball_damping, rolling_resistance); about 0 without
+        "energy_loss_per_swing": energy_loss_per_swing(model, run),
         "Fn_at_rest_top_over_mg": float(np.mean(rest.forces[:, 0]) / (params.m * params.g)),
     }
     return summary, run

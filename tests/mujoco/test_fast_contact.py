@@ -97,3 +97,27 @@ def test_an_orbit_past_4_rad_s_keeps_contact(params):
         log = _surov_run(fast, orbit, ctrl, contact, 2 * orbit.period)
         drops[floor] = log.contact_drops
     assert drops[0.2] == 0 and drops[0.5] > 0
+
+
+@pytest.mark.skipif(not native.available(), reason="the C extension was not built")
+def test_a_dissipative_ball_in_closed_loop_native_equals_python(params, designed, controller):
+    """The ball's spin damping is MuJoCo's own dof damping: the native steps stay bit-identical
+    to Python. The rolling resistance is a torque the Python steps apply, so the native path
+    steps aside for it. No VHC orbit survives dissipation (the ball's own equation loses
+    energy), so the controller, designed on the conservative robot, settles near the orbit:
+    measured 0.12 and 0.06 for these coefficients, 0.42 and 0.28 for four times and five times
+    more, against 0.0016 without."""
+    damped = ButterflyMujoco.from_params(params.replace(ball_damping=5e-8))
+    rolling = ButterflyMujoco.from_params(params.replace(rolling_resistance=1e-5))
+    assert isinstance(native.period_steps(damped), native.NativeSteps)
+    assert isinstance(native.period_steps(rolling), native.PythonSteps)
+    x0 = designed.state(np.array(0.4))
+    config = EpisodeConfig(duration=1.0)
+    fast = run_episode(damped, controller, x0, config, period_s=designed.period, native=True)
+    slow = run_episode(damped, controller, x0, config, period_s=designed.period, native=False)
+    for name in fast.ARRAYS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    config = EpisodeConfig(duration=2 * designed.period)
+    for sim in (damped, rolling):
+        summary = run_episode(sim, controller, x0, config, period_s=designed.period).summary()
+        assert summary["contact_drops"] == 0 and summary["verdict"] == "attracted", summary
