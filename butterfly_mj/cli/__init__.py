@@ -1,12 +1,8 @@
 """The ``butterfly-mj`` command line: a thin layer from arguments to library calls.
 
-Every command prints a summary on stdout and takes ``--json FILE``, ``--plot DIR`` (where it
-draws figures) and, where it logs, ``--log STEM``; outputs are checked before any work and are all
-published at the end (a failed or interrupted run leaves none). Bad input is reported on stderr in
-one line naming the flag, with exit code 2; a computation without an answer (no stabilising
-gain) exits 1; SIGINT and SIGTERM end with 130 and 143. Parameters come from a robot preset
-(``--robot``), optionally a TOML file (``--params FILE``) and per-field overrides
-(``--param name=value``, repeatable).
+Outputs are published at the end (a failed or interrupted run leaves none). Exit codes: 2 for bad
+input (one line on stderr naming the flag), 1 for a computation without an answer (no stabilising
+gain), 130 and 143 for SIGINT and SIGTERM.
 """
 
 from __future__ import annotations

@@ -11,8 +11,7 @@ __all__ = ["register", "add_control", "synthesize_from"]
 
 
 def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1", rate: bool = True) -> None:
-    """The controller options; ``rate``: also --control-rate (engine commands take it with the
-    episode options)."""
+    """The controller options; ``rate``: also --control-rate (else taken with the episode's)."""
     from controllers.synthesis import ControlSettings
 
     g = p.add_argument_group("controller")
@@ -122,8 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_option(p, "--families", "report,surov2015", "families to search", kind=str)
     add_option(p, "--top", 10, "candidates to print and save", lo=1, hi=10000, kind=int)
     p.add_argument("--robust", action="store_true", help="feasible over the whole --box")
-    add_option(p, "--box", "m=0.1,R_b=0.1,rim_delta2=0.1", "NAME=FRACTION,... of --robust",
-               kind=str)  # fmt: skip
+    add_option(p, "--box", "m=0.1,R_b=0.1,rim_delta2=0.1", "NAME=FRACTION,... (--robust)", kind=str)
     p.add_argument("--no-refine", action="store_true", help="skip the Nelder-Mead refinement")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, plot=False)

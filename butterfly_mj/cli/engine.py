@@ -1,4 +1,5 @@
-"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo, replay."""
+"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo; the robot's
+logs: replay, fit."""
 
 from __future__ import annotations
 
@@ -81,18 +82,17 @@ def _bar(args: argparse.Namespace, total: float, desc: str, unit: str = "step"):
 def cmd_episode(args: argparse.Namespace) -> int:
     """A closed-loop MuJoCo episode (the package's main job).
 
-    Run the MuJoCo model headless under the transverse-LQR controller, acting only through the
-    plate motor, from the orbit or from rest; log, summarise and optionally render an mp4. The
-    LQR weight defaults to Q = 1,1,10 here (a heavier weight on z, the orbit's energy level).
-    The transverse norm left on the orbit has two sources: the torque held over each control
-    period (order h with --gains continuous, order h^2 with sampled) and MuJoCo's
-    semi-implicit Euler step of 0.25 ms (about 0.0016 on designed, 0.005 on
-    surov2015)."""
+    Run the MuJoCo model headless under the transverse-LQR controller (Q = 1,1,10 here), acting
+    only through the plate motor, from the orbit or from rest; log, summarise, optionally render
+    an mp4. The transverse norm left on the orbit comes from the torque held over each control
+    period and MuJoCo's 0.25 ms Euler step (about 0.0016 on designed, 0.005 on surov2015)."""
+    from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, episode_report
 
     sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
     video = from_args(VideoSettings, args)  # validated now, the path is reserved below
-    camera = camera_from(args, sensor)
+    camera_model = from_args(CameraModel, args, seed=args.seed)
+    camera = with_calibration(camera_model, sensor.camera_calibration)
     params, config, orbit, ctrl = _setup(args)
     with Outputs() as out:
         if args.video:
@@ -148,9 +148,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from butterfly_mj.cli import build_parser
 
     print("demo: a 20 s closed-loop MuJoCo episode on the designed orbit with an offscreen video")
-    made = not args.out.exists()
-    args.out.mkdir(parents=True, exist_ok=True)  # the episode's --video needs the folder
-    out = args.out
+    out, made = args.out, not args.out.exists()
+    out.mkdir(parents=True, exist_ok=True)  # the episode's --video needs the folder
     argv = ["episode", "--duration", "20", "--robot", args.robot, "--video", out / "demo.mp4",
             "--json", args.json or out / "demo.json", "--log", out / "demo_log"]  # fmt: skip
     argv += (["--params", args.params] if args.params else []) + [
@@ -158,8 +157,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     try:
         return cmd_episode(build_parser().parse_args(map(str, argv)))
     finally:
-        if made and not any(args.out.iterdir()):
-            args.out.rmdir()  # a failed demo leaves no trace
+        if made and not any(out.iterdir()):
+            out.rmdir()  # a failed demo leaves no trace
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -168,29 +167,29 @@ def cmd_replay(args: argparse.Namespace) -> int:
     From each window's measured (phi, phi'), predict phi over --horizon under the measured
     theta(t) with the analytic ball equation or MuJoCo (hinge driven along theta(t)); report
     the error at the horizon against constant-velocity extrapolation."""
-    from butterfly_mj.sensing.robot_log import read_log
     from butterfly_mj.studies.replay import replay_report
 
-    log = read_log(args.log, args.format, camera_delay=args.camera_delay)
-    report = replay_report(params_from(args), log, horizon=args.horizon, engine=args.engine)
+    kw = dict(horizon=args.horizon, engine=args.engine)
+    report = replay_report(params_from(args), *_logs(args), **kw)
     return deliver(args, report)
 
 
-def add_sensor(p: argparse.ArgumentParser) -> None:
-    from butterfly_mj.sensing.camera_model import CameraModel
-    from butterfly_mj.studies.episodes import SensorSettings
+def cmd_fit(args: argparse.Namespace) -> int:
+    """Identify robot parameters from logs: least squares over replay windows.
 
-    g = p.add_argument_group("sensor")
-    add_options(g, SensorSettings, ["sensor", "camera_calibration", "estimator_accel_psd"])
-    fields = ["rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout"]
-    add_options(g, CameraModel, fields + ["uncompensated"])
-    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
+    Fit --free (--param's names, or damping, rolling, rim) to the analytic replay's phi errors on
+    each log but its last --holdout; --log STEM writes the fitted parameters to STEM.toml."""
+    from butterfly_mj.studies.fit import fit_report
+
+    report = fit_report(params_from(args), _logs(args), args.free.split(","),
+                        horizon=args.horizon, holdout=args.holdout)  # fmt: skip
+    return deliver(args, report)
 
 
-def camera_from(args: argparse.Namespace, sensor):
-    from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
+def _logs(args: argparse.Namespace) -> list:
+    from butterfly_mj.sensing.robot_log import read_log
 
-    return with_calibration(from_args(CameraModel, args, seed=args.seed), sensor.camera_calibration)
+    return [read_log(path, args.format, camera_delay=args.camera_delay) for path in args.logs]
 
 
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
@@ -200,12 +199,13 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.sensing.camera_model import CameraModel
     from butterfly_mj.sensing.robot_log import FORMATS
-    from butterfly_mj.studies.episodes import VideoSettings
+    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
     from butterfly_mj.studies.replay import ENGINES
 
     p = command(sub, "mjcf", cmd_mjcf)
-    help = "output folder (default: the package's models/butterfly_robot)"
+    help = "output folder (default: the source's models/butterfly_robot)"
     p.add_argument("--out", metavar="DIR", type=Path, help=help)
     add_option(p, "--torque-limit", None, "motor torque limit [N m]", lo=0, hi=10, open_lo=True)
     p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
@@ -218,7 +218,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("video")
     g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
     add_options(g, VideoSettings, ["fps", "width", "height", "camera", "antialias"])
-    add_sensor(p)
+    g = p.add_argument_group("sensor")
+    add_options(g, SensorSettings, ["sensor", "camera_calibration", "estimator_accel_psd"])
+    fields = ["rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout", "uncompensated"]
+    add_options(g, CameraModel, fields)
+    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
     _engine_options(p)
     add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
     p = command(sub, "crossval", cmd_crossval)
@@ -234,10 +238,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip
     add_outputs(p, plot=False)
-    p = command(sub, "replay", cmd_replay)
-    p.add_argument("log", metavar="LOG", type=Path, help="the log file")
-    p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or ntnu")
+    for name, func, nargs in (("replay", cmd_replay, 1), ("fit", cmd_fit, "+")):
+        p = command(sub, name, func)
+        p.add_argument("logs", metavar="LOG", type=Path, nargs=nargs, help="the log file(s)")
+        p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or ntnu")
+        add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
+        add_option(p, "--camera-delay", None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1)
+    add_option(p, "--free", "R_b,J_b", "parameters to fit, NAME,NAME,...", kind=str)
+    add_option(p, "--holdout", 0.25, "held-out end of each log", lo=0, hi=0.9, open_lo=True)
+    add_outputs(p, log="write the fitted parameters: STEM.toml")
+    p = sub.choices["replay"]
     p.add_argument("--engine", choices=ENGINES, default="analytic", help="the ball's model")
-    add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
-    add_option(p, "--camera-delay", None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1)
     add_outputs(p)

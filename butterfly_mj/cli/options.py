@@ -1,9 +1,5 @@
-"""Shared options of the ``butterfly-mj`` commands: argparse types that refuse bad input at
-parse time (exit 2, the message naming the flag), and the groups several commands share.
-
-Conventions on every command: ``--json FILE`` (a summary, suffix .json), ``--plot DIR`` (a folder
-of figures), ``--log STEM`` (``STEM.npz`` with ``STEM.meta.json``). Output paths are checked before
-any work starts: the folder must exist and be writable, and a file must not be a folder.
+"""Shared options of the ``butterfly-mj`` commands: the robot, cache and output groups (``--json
+FILE``, ``--plot DIR``, ``--log STEM``; paths checked before any work starts) and the orbit's.
 """
 
 from __future__ import annotations
@@ -20,6 +16,7 @@ __all__ = ["command", "add_outputs", "add_vhc", "orbit_spec", "params_from", "de
 def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argparse.ArgumentParser:
     """A subcommand documented by ``func``'s docstring (first line: summary), with the robot and
     cache options every command takes."""
+    from butterfly_mj.model.params import known_names
     from butterfly_mj.model.robots import ROBOTS
 
     summary, _, description = (func.__doc__ or "").partition("\n")
@@ -29,8 +26,7 @@ def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argpa
     g.add_argument("--robot", choices=sorted(ROBOTS), default="report", help=robots)
     g.add_argument("--params", metavar="FILE", help="TOML file of parameters applied on the preset")
     g.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
-                   help="override one parameter (repeatable): m, J_b, J_p, R_b, d, g, rim_delta0,"
-                   " rim_delta2, rim_c0, rim_cosK, rim_sinK, effective_radius")  # fmt: skip
+                   help=f"override one parameter (repeatable): {known_names()}")  # fmt: skip
     g = p.add_argument_group("set-up cache (geometry tables, orbits, gains, model folders)")
     g.add_argument("--cache", metavar="DIR", help="cache folder (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="compute everything afresh")

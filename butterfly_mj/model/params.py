@@ -48,6 +48,7 @@ __all__ = [
     "load_params",
     "parse_param_overrides",
     "is_settable",
+    "known_names",
 ]
 
 
@@ -71,7 +72,8 @@ def is_settable(name: str) -> bool:
     return name in SETTABLE_NAMES or _RIM_TERM.match(name) is not None
 
 
-def _known_names() -> str:
+def known_names() -> str:
+    """The settable names, for messages and help texts."""
     return ", ".join(SETTABLE_NAMES) + ", rim_cosK, rim_sinK"
 
 
@@ -251,7 +253,7 @@ class RobotParams:
             elif name in fields:
                 kwargs[name] = value
             else:
-                raise ParameterError(f"{name}: unknown parameter; known names are {_known_names()}")
+                raise ParameterError(f"{name}: unknown parameter; known names are {known_names()}")
         if rim_changed:
             if "rim" in kwargs:
                 raise ParameterError("rim: give either rim or single rim coefficients, not both")
@@ -274,7 +276,7 @@ class RobotParams:
             return self.effective_radius
         if name in _SCALARS or name in DISSIPATION or name in ("rim_delta0", "rim_delta2"):
             return float(getattr(self, name))
-        raise ParameterError(f"{name}: unknown parameter; known names are {_known_names()}")
+        raise ParameterError(f"{name}: unknown parameter; known names are {known_names()}")
 
     def to_toml(self, comment: str = "") -> str:
         """The parameters as a TOML file that :func:`load_params` reads back (``comment`` on
@@ -327,7 +329,7 @@ def parse_param_overrides(items: Iterable[str]) -> dict[str, float]:
         if not sep or not name:
             raise ParameterError(f"--param {item!r}: expected name=value")
         if not is_settable(name):
-            raise ParameterError(f"{name}: unknown parameter; known names are {_known_names()}")
+            raise ParameterError(f"{name}: unknown parameter; known names are {known_names()}")
         out[name] = _number(name, text)
     return out
 
@@ -365,7 +367,7 @@ def params_from_table(table: Mapping[str, Any], source: str, base: RobotParams) 
             continue
         if not is_settable(name):
             raise ParameterError(
-                f"{name} (in {source}): unknown parameter; known names are {_known_names()}"
+                f"{name} (in {source}): unknown parameter; known names are {known_names()}"
             )
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"{name} (in {source}): must be a number, got {value!r}")

@@ -18,15 +18,44 @@ from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.geometry import RimGeometry
-from butterfly_mj.model.params import ParameterError, RobotParams, is_settable
+from butterfly_mj.model.params import DISSIPATION, ParameterError, RobotParams, is_settable
 from butterfly_mj.sensing.robot_log import RobotLog
 from butterfly_mj.studies.replay import predict_analytic, window_starts
 
-__all__ = ["fit", "fit_report"]
+__all__ = ["fit", "fit_report", "expand_free", "ALIASES"]
 
 Array = NDArray[np.float64]
 #: Parameters that move the rim's offset curve (the geometry is rebuilt when one is free).
 _GEOMETRIC = ("R_b", "d", "effective_radius")
+#: Short names ``--free`` takes besides the parameters' own (``rim``: every nonzero rim term).
+ALIASES = {"damping": ("ball_damping",), "rolling": ("rolling_resistance",)}
+#: The size of a parameter that starts at zero (the fit moves it in units of this).
+_TYPICAL = {"ball_damping": 1e-7, "rolling_resistance": 1e-4}
+
+
+def expand_free(base: RobotParams, names: Sequence[str]) -> list[str]:
+    """The parameter names of ``names``: each a settable name, ``damping`` (ball_damping),
+    ``rolling`` (rolling_resistance) or ``rim`` (rim_c0 and each nonzero cosine and sine term
+    of ``base``'s rim), in order, without repeats."""
+    out: list[str] = []
+    for name in names:
+        if name == "rim":
+            rim = base.rim
+            terms = [f"rim_cos{k}" for k, a in enumerate(rim.cos, 1) if a]
+            expanded: Sequence[str] = ["rim_c0", *terms] + [
+                f"rim_sin{k}" for k, b in enumerate(rim.sin, 1) if b
+            ]
+        else:
+            expanded = ALIASES.get(name, (name,))
+        for item in expanded:
+            if not is_settable(item):
+                known = ", ".join(["rim", *ALIASES])
+                raise UserInputError(
+                    f"--free: {item!r} is not a parameter (see --param; or {known})"
+                )
+            if item not in out:
+                out.append(item)
+    return out
 
 
 def _split(log: RobotLog, horizon: float, holdout: float) -> tuple[Array, Array]:
@@ -54,11 +83,9 @@ def fit(
         ``train_median_rad`` / ``holdout_median_rad`` before and after (|phi error| at the
         horizon), ``windows_train``, ``windows_holdout``, ``evaluations``, ``cost``.
     """
+    free = expand_free(base, free)
     if not free:
         raise UserInputError("--free: name at least one parameter")
-    for name in free:
-        if not is_settable(name):
-            raise UserInputError(f"--free: {name!r} is not a parameter (see --param)")
     if not 0.0 < holdout < 0.9:
         raise UserInputError(f"--holdout: must lie in (0, 0.9), got {holdout}")
     splits = [_split(log, horizon, holdout) for log in logs]
@@ -72,7 +99,18 @@ def fit(
     rebuild = any(name in _GEOMETRIC or name.startswith("rim_") for name in free)
     base_geometry = RimGeometry.from_params(base)
 
-    def params_at(x: Array) -> RobotParams:
+    x0 = np.array([base.value_of(name) for name in free])
+    # The fit moves z = x / scale: a start of zero (no dissipation) gets the parameter's typical
+    # size, so that least_squares' relative steps suit it, and starts there: from the bound at
+    # zero the trust region's first step is of the order of the strictly-feasible nudge (1e-10)
+    # and the fit stops at once.
+    scale = np.array(
+        [abs(v) if v else _TYPICAL.get(n, 1e-3) for n, v in zip(free, x0, strict=True)]
+    )
+    lower = np.array([0.0 if n in DISSIPATION else -np.inf for n in free])
+
+    def params_at(z: Array) -> RobotParams:
+        x = np.asarray(z) * scale
         return base.replace(**{name: float(v) for name, v in zip(free, x, strict=True)})
 
     def errors(params: RobotParams, which: int) -> list[Array]:
@@ -97,14 +135,13 @@ def fit(
 
     from scipy.optimize import least_squares
 
-    x0 = np.array([base.value_of(name) for name in free])
-    scale = np.where(x0 != 0, np.abs(x0), 1e-3)
-    sol = least_squares(residuals, x0, x_scale=scale, loss="soft_l1", f_scale=0.01,
-                        diff_step=1e-3, max_nfev=max_evaluations)  # fmt: skip
+    z0 = np.where(x0 == 0, 1.0, x0 / scale)
+    sol = least_squares(residuals, z0, bounds=(lower / scale, np.inf), loss="soft_l1",
+                        f_scale=0.01, diff_step=1e-3, max_nfev=max_evaluations)  # fmt: skip
     fitted = params_at(sol.x)
     return {
         "params": fitted,
-        "fitted": dict(zip(free, map(float, sol.x), strict=True)),
+        "fitted": {name: fitted.value_of(name) for name in free},
         "start": dict(zip(free, map(float, x0), strict=True)),
         "train_median_rad": {"before": median_at_horizon(base, 0),
                              "after": median_at_horizon(fitted, 0)},

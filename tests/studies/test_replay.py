@@ -142,3 +142,42 @@ def test_fit_recovers_the_ball_from_a_log(ntnu_run, tmp_path):
     fitted = load_params(tmp_path / "fitted.toml")
     assert (fitted.R_b, fitted.J_b) == (result["fitted"]["R_b"], result["fitted"]["J_b"])
     assert fitted.rim == params.rim and fitted.m == params.m
+
+
+def test_fit_on_the_command_line_recovers_the_dissipation_of_a_fixed_plate_log(tmp_path):
+    """The lab's fixed-plate experiment, made in MuJoCo: the ball rocks on the held plates of the
+    NTNU robot losing about a quarter of its swing energy per swing. `fit --free damping,rolling`
+    from a conservative start finds both coefficients and writes them as --params TOML."""
+    from butterfly_mj.model.params import load_params
+    from butterfly_mj.mujoco.drive import run_driven
+    from butterfly_mj.mujoco.runtime import ButterflyMujoco
+
+    truth = robot_params("ntnu").replace(ball_damping=2e-7, rolling_resistance=5e-5)
+    run = run_driven(ButterflyMujoco.from_params(truth), lambda t: (np.zeros_like(t),) * 3,
+                     [0.0, 0.6, 0.0, 0.0], 4.0)  # fmt: skip
+    n = len(run["state"])
+    path = tmp_path / "fixed.csv"
+    write_csv(path, {"t": run["t"][:n], "theta": run["state"][:, 0], "phi": run["state"][:, 1]})
+    out, stem = tmp_path / "fit.json", tmp_path / "fitted"
+    argv = ["fit", str(path), "--robot", "ntnu", "--free", "damping,rolling"]
+    assert main([*argv, "--json", str(out), "--log", str(stem)]) == 0
+    data = json.loads(out.read_text())
+    assert data["fitted"]["ball_damping"] == pytest.approx(2e-7, rel=0.02)
+    assert data["fitted"]["rolling_resistance"] == pytest.approx(5e-5, rel=0.02)
+    held = data["holdout_median_rad"]
+    assert held["after"] < held["before"] / 100
+    fitted = load_params(stem.with_suffix(".toml"))
+    assert fitted.ball_damping == data["fitted"]["ball_damping"] and fitted.rim == truth.rim
+    # names the fit does not know are refused on the command line
+    assert main(["fit", str(path), "--free", "dampign"]) == 2
+
+
+def test_the_free_names_expand_aliases():
+    from butterfly_mj.studies.fit import expand_free
+
+    ntnu = robot_params("ntnu")
+    assert expand_free(ntnu, ["rim", "damping", "rim_c0"]) == [
+        "rim_c0", "rim_cos2", "rim_cos4", "rim_cos6", "rim_cos8", "ball_damping"
+    ]  # fmt: skip
+    with pytest.raises(UserInputError, match="'spin' is not a parameter"):
+        expand_free(ntnu, ["spin"])
