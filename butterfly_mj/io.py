@@ -300,6 +300,9 @@ class Report:
         "trace",
         "log",
         "logs",
+        "survival",
+        "confusion",
+        "disagreeing_episodes",
     )
 
     def publish(

@@ -21,7 +21,7 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``butterfly-mj`` (all subcommands)."""
-    from butterfly_mj.cli import analytic, camera, engine
+    from butterfly_mj.cli import analytic, camera, campaign, engine
 
     parser = argparse.ArgumentParser(
         prog="butterfly-mj",
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     analytic.register(sub)
     engine.register(sub)
     camera.register(sub)
+    campaign.register(sub)
     return parser
 
 

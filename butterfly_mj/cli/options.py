@@ -13,20 +13,23 @@ from butterfly_mj.io import Outputs, Report
 __all__ = ["command", "add_outputs", "add_vhc", "orbit_spec", "params_from", "deliver"]
 
 
-def command(sub: argparse._SubParsersAction, name: str, func: Callable) -> argparse.ArgumentParser:
-    """A subcommand documented by ``func``'s docstring (first line: summary), with the robot and
-    cache options every command takes."""
+def command(
+    sub: argparse._SubParsersAction, name: str, func: Callable, *, robot: bool = True
+) -> argparse.ArgumentParser:
+    """A subcommand documented by ``func``'s docstring (first line: summary), with the cache
+    options and (``robot``) the robot options."""
     from butterfly_mj.model.params import known_names
     from butterfly_mj.model.robots import ROBOTS
 
     summary, _, description = (func.__doc__ or "").partition("\n")
     p = sub.add_parser(name, help=summary.rstrip("."), description=" ".join(description.split()))
-    g = p.add_argument_group("robot parameters")
-    robots = "robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)"
-    g.add_argument("--robot", choices=sorted(ROBOTS), default="report", help=robots)
-    g.add_argument("--params", metavar="FILE", help="TOML file of parameters applied on the preset")
-    g.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
-                   help=f"override one parameter (repeatable): {known_names()}")  # fmt: skip
+    if robot:
+        g = p.add_argument_group("robot parameters")
+        robots = "robot preset: report (Table 2.1, default) or ntnu (the NTNU lab robot)"
+        g.add_argument("--robot", choices=sorted(ROBOTS), default="report", help=robots)
+        g.add_argument("--params", metavar="FILE", help="TOML file of parameters on the preset")
+        g.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
+                       help=f"override one parameter (repeatable): {known_names()}")  # fmt: skip
     g = p.add_argument_group("set-up cache (geometry tables, orbits, gains, model folders)")
     g.add_argument("--cache", metavar="DIR", help="cache folder (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="compute everything afresh")

@@ -29,9 +29,54 @@ from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, termination_for
 from butterfly_mj.mujoco.termination import REASONS, VERDICTS
 
-__all__ = ["SweepResult", "run_sweep"]
+__all__ = ["SweepResult", "Perturbation", "run_sweep"]
 
 Array = NDArray[np.float64]
+#: Control periods of state noise drawn at once per episode.
+NOISE_BLOCK = 256
+
+
+@dataclasses.dataclass(frozen=True)
+class Perturbation:
+    """Per-episode departures from the nominal closed loop (arrays of length n, or (n, 4)).
+
+    Attributes
+    ----------
+    state_noise : (n, 4) or None
+        Standard deviation of white noise on the state the controller reads, per component
+        (theta, phi, theta', phi') [rad, rad/s]; the verdict and metrics use the true state.
+    seeds : (n,) int or None
+        Each episode's noise seed: its noise depends on nothing else (not on the batch).
+    torque_limit : (n,) or None
+        Motor torque limit per episode [N m] (inf: none), on top of the config's.
+    """
+
+    state_noise: Array | None = None
+    seeds: NDArray[np.int64] | None = None
+    torque_limit: Array | None = None
+
+    def __post_init__(self) -> None:
+        if self.state_noise is not None and self.seeds is None:
+            raise ValueError("Perturbation: state_noise needs seeds")
+
+    def part(self, sel: slice) -> Perturbation:
+        return Perturbation(*(None if a is None else np.asarray(a)[sel] for a in (
+            self.state_noise, self.seeds, self.torque_limit)))  # fmt: skip
+
+
+class _Noise:
+    """Each episode's own noise stream, drawn in blocks of :data:`NOISE_BLOCK` periods."""
+
+    def __init__(self, sigma: Array, seeds: NDArray[np.int64]) -> None:
+        self.sigma = np.asarray(sigma, dtype=float)
+        self.generators = [np.random.default_rng(int(seed)) for seed in seeds]
+        self.block = np.zeros((self.sigma.shape[0], NOISE_BLOCK, 4))
+
+    def at(self, k: int, alive: NDArray[np.intp]) -> Array:
+        if k % NOISE_BLOCK == 0:
+            for i in alive.tolist():
+                self.block[i] = self.generators[i].standard_normal((NOISE_BLOCK, 4))
+        return self.block[alive, k % NOISE_BLOCK] * self.sigma[alive]
 
 
 @dataclasses.dataclass
@@ -81,8 +126,10 @@ def run_sweep(
     batch_size: int = 1024,
     nthread: int = 0,
     progress: Callable[[int], None] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SweepResult:
-    """One episode from each initial state (n, 4); see the module docstring."""
+    """One episode from each initial state (n, 4); see the module docstring. ``perturbation``:
+    per-episode state noise and torque limits (:class:`Perturbation`)."""
     config = config or EpisodeConfig()
     states = np.asarray(states, dtype=float).reshape(-1, 4)
     n_all = states.shape[0]
@@ -96,8 +143,9 @@ def run_sweep(
     for start in range(0, n_all, batch_size):
         chunk = slice(start, min(start + batch_size, n_all))
         part, steps = _run_chunk(
-            params, model, controller, states[chunk], config, nthread, progress
-        )
+            params, model, controller, states[chunk], config, nthread, progress,
+            (perturbation or Perturbation()).part(chunk),
+        )  # fmt: skip
         for name, values in part.items():
             if name == "verdict":
                 verdict[chunk] = values
@@ -107,7 +155,7 @@ def run_sweep(
     return SweepResult(states=states, verdict=verdict.astype(str), physics_steps=total_steps, **out)
 
 
-def _run_chunk(params, model, controller, states, config, nthread, progress):
+def _run_chunk(params, model, controller, states, config, nthread, progress, perturbation):
     n = states.shape[0]
     runner = BatchRunner(params, model, n, nthread)
     runner.set_states(states)
@@ -129,6 +177,12 @@ def _run_chunk(params, model, controller, states, config, nthread, progress):
     torque_peak = np.zeros(n)
     alive = np.arange(n)
     limit = config.torque_limit
+    limits = perturbation.torque_limit
+    if limits is not None and limit is not None:
+        limits = np.minimum(limits, limit)
+    noise = None
+    if perturbation.state_noise is not None:
+        noise = _Noise(perturbation.state_noise, perturbation.seeds)
     steps_done = 0
     # The structure of run_episode: per control period, read, control, pose (with the
     # impedance), then the period's physics steps; the end rule once per period.
@@ -142,8 +196,11 @@ def _run_chunk(params, model, controller, states, config, nthread, progress):
             alive, x = alive[finite], x[finite]
         if not alive.size:
             break
-        u = np.asarray(controller(x), dtype=float).reshape(-1)
-        if limit is not None:
+        seen = x if noise is None else x + noise.at(k, alive)
+        u = np.asarray(controller(seen), dtype=float).reshape(-1)
+        if limits is not None:
+            u = np.clip(u, -limits[alive], limits[alive])
+        elif limit is not None:
             u = np.clip(u, -limit, limit)
         norm = np.linalg.norm(controller.transverse(x), axis=1)
         last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])

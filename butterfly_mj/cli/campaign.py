@@ -1,0 +1,87 @@
+"""The campaign commands: ``campaign run``, ``campaign report``, ``campaign compare``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from butterfly_mj.cli.options import add_outputs, command, deliver
+from butterfly_mj.fields import add_option
+
+__all__ = ["register"]
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a campaign spec into a dataset folder (resumable).
+
+    SPEC is a TOML file or a shipped spec (roa-report, robustness): a base scenario and axes
+    over start states, plant mismatch, state noise and torque limits. The chunks run on local
+    processes (--workers) or a Dask scheduler; each finished chunk is a Parquet file in --out, and
+    --resume skips those already there."""
+    from tqdm import tqdm
+
+    from butterfly_mj.io import Report
+    from butterfly_mj.planning.presets import OrbitSpec
+    from butterfly_mj.studies.campaign import load_spec
+    from butterfly_mj.studies.campaign_run import run_campaign
+    from controllers.synthesis import ControlSettings, synthesize
+
+    spec = load_spec(args.spec)
+    base, config = spec.base, spec.config()
+    Q = ControlSettings.parse_Q(base.get("Q", "1,1,10"))
+    rate, gains = config.control_rate, base.get("gains", "sampled")
+    settings = ControlSettings(Q=Q, gains=gains, control_rate=rate)
+    orbit = OrbitSpec(base.get("vhc", "designed")).plan(spec.nominal())
+    controller = synthesize(orbit, settings).controller
+    out = args.out or Path("renders") / "campaigns" / spec.name
+    with tqdm(total=spec.size, desc=spec.name, unit="ep", disable=args.no_progress) as bar:
+        counts: dict[str, int] = {}
+
+        def progress(n: int, columns) -> None:
+            for verdict in columns["verdict"].tolist():
+                counts[verdict] = counts.get(verdict, 0) + 1
+            bar.set_postfix(counts, refresh=False)
+            bar.update(n)
+
+        kw = dict(engine=args.engine, workers=args.workers, scheduler=args.scheduler)
+        summary = run_campaign(spec, controller, out, resume=args.resume, progress=progress, **kw)
+    return deliver(args, Report(f"campaign run {spec.name}", {**summary, "out": str(out)}))
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Survival per axis, failure reasons and figures of a finished campaign.
+
+    Per axis column the attracted fraction by value (random columns in equal-count bins), the
+    verdict counts; figures: survival curves, a heatmap over the first two grid columns, and
+    Fig. 5.2-style slices when the axes set the start state."""
+    from butterfly_mj.studies.campaign_report import campaign_report
+
+    return deliver(args, campaign_report(args.dir))
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Agreement of two campaigns' verdicts, episode by episode."""
+    from butterfly_mj.studies.campaign_report import compare_report
+
+    return deliver(args, compare_report(args.dir_a, args.dir_b))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    group = sub.add_parser("campaign", help="sweeps at scale: run, report and compare campaigns")
+    campaign = group.add_subparsers(dest="campaign_command", required=True, metavar="SUBCOMMAND")
+    p = command(campaign, "run", cmd_run, robot=False)  # the spec names the robot
+    p.add_argument("spec", metavar="SPEC", help="a spec file, or roa-report / robustness")
+    p.add_argument("--out", metavar="DIR", type=Path, help="dataset (renders/campaigns/NAME)")
+    p.add_argument("--engine", choices=("local", "dask"), default="local", help="where chunks run")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: a local one)")
+    add_option(p, "--workers", None, "local processes (default: the CPUs)", lo=1, hi=512, kind=int)
+    p.add_argument("--resume", action="store_true", help="skip the chunks already in --out")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_outputs(p, plot=False)
+    p = command(campaign, "report", cmd_report, robot=False)
+    p.add_argument("dir", metavar="DIR", type=Path, help="a campaign's dataset folder")
+    add_outputs(p)
+    p = command(campaign, "compare", cmd_compare, robot=False)
+    p.add_argument("dir_a", metavar="DIR_A", type=Path, help="a campaign's dataset folder")
+    p.add_argument("dir_b", metavar="DIR_B", type=Path, help="another, of the same episodes")
+    add_outputs(p, plot=False)

@@ -1,0 +1,283 @@
+"""Campaigns: many closed-loop MuJoCo episodes described by a TOML spec, run in chunks.
+
+A spec names a base scenario and axes; the campaign is every combination of the axes' rows::
+
+    [campaign]
+    name = "robustness"
+    seed = 2026            # every episode's seed derives from it and the episode's number
+    chunk_size = 512       # episodes per chunk (one batched sweep, one result file)
+
+    [base]                 # what every episode shares
+    robot = "report"       # a robot preset (butterfly_mj.model.robots)
+    vhc = "designed"       # an orbit preset; the controller is designed on the nominal robot
+    Q = "1,1,10"
+    duration = 5.0         # and any other EpisodeConfig field
+    start = "orbit"        # the start unless the axes set it: "orbit" (at phi0) or "rest"
+
+    [[axes]]               # a grid: the product of its columns' values
+    kind = "grid"
+    "scale.m" = [0.9, 1.0, 1.1]
+
+    [[axes]]               # seeded uniform samples, all columns drawn together
+    kind = "random"
+    n = 100
+    orbit_phi = [0.0, 6.283185307179586]
+
+Columns an axis may set:
+
+* the start: ``theta0``, ``phi0``, ``dtheta0``, ``dphi0`` [rad, rad/s] (absolute; the others come
+  from ``base.start``), or ``orbit_phi`` (on the orbit at that ball angle);
+* the plant, which the controller does not know: ``scale.NAME`` (a factor on the nominal value)
+  or ``param.NAME`` (the value) for any ``--param`` name;
+* sensing: ``noise.theta``, ``noise.phi``, ``noise.dtheta``, ``noise.dphi`` (standard deviation
+  of white noise on the state the controller reads);
+* actuation: ``torque_limit`` [N m].
+
+Episode ``i`` has the seed ``SeedSequence([seed, i])``; a chunk holds episodes of one plant only
+and its result depends on nothing but its episodes (not on the engine, the worker or the other
+chunks), so a campaign run in pieces, resumed or on a cluster gives the same dataset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.model.params import RobotParams, is_settable
+from butterfly_mj.model.robots import ROBOTS, robot_params
+from butterfly_mj.mujoco.episode import EpisodeConfig
+
+__all__ = [
+    "SPECS_DIR",
+    "START_COLUMNS",
+    "NOISE_COLUMNS",
+    "CampaignSpec",
+    "Chunk",
+    "load_spec",
+    "shipped_spec",
+]
+
+Array = NDArray[np.float64]
+#: The specs shipped with the package (``roa-report``, ``robustness``).
+SPECS_DIR = Path(__file__).resolve().parent / "campaigns"
+START_COLUMNS = ("theta0", "phi0", "dtheta0", "dphi0")
+NOISE_COLUMNS = ("noise.theta", "noise.phi", "noise.dtheta", "noise.dphi")
+_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start")
+_MAX_EPISODES = 10_000_000
+
+
+def _column_ok(name: str) -> bool:
+    if name in START_COLUMNS or name in NOISE_COLUMNS or name in ("orbit_phi", "torque_limit"):
+        return True
+    kind, _, param = name.partition(".")
+    return kind in ("scale", "param") and is_settable(param)
+
+
+def _axis_table(axis: dict[str, Any], where: str, rng: np.random.Generator) -> dict[str, Array]:
+    """The rows of one axis as columns of equal length."""
+    kind = axis.get("kind", "grid")
+    columns = {k: v for k, v in axis.items() if k not in ("kind", "n", "name")}
+    if not columns:
+        raise UserInputError(f"{where}: an axis needs at least one column")
+    for name in columns:
+        if not _column_ok(name):
+            raise UserInputError(
+                f"{where}: unknown column {name!r} (start: {', '.join(START_COLUMNS)}, orbit_phi;"
+                " plant: scale.NAME, param.NAME; sensing: noise.theta ...; torque_limit)"
+            )
+    if kind == "grid":
+        values = []
+        for name, v in columns.items():
+            arr = np.atleast_1d(np.asarray(v, dtype=float))
+            if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+                raise UserInputError(f"{where}.{name}: a grid column is a list of finite numbers")
+            values.append(arr)
+        mesh = [m.ravel() for m in np.meshgrid(*values, indexing="ij")]
+        return dict(zip(columns, mesh, strict=True))
+    if kind == "random":
+        n = axis.get("n")
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise UserInputError(f"{where}.n: a random axis needs n, a positive integer")
+        out = {}
+        for name, v in columns.items():
+            box = np.asarray(v, dtype=float)
+            if box.shape != (2,) or not np.all(np.isfinite(box)) or box[0] > box[1]:
+                raise UserInputError(f"{where}.{name}: a random column is [low, high]")
+            out[name] = rng.uniform(box[0], box[1], n)
+        return out
+    raise UserInputError(f"{where}.kind: 'grid' or 'random', got {kind!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    """Episodes ``index`` of one plant: what a worker runs and one result file holds."""
+
+    number: int
+    index: NDArray[np.int64]
+
+
+@dataclasses.dataclass
+class CampaignSpec:
+    """A parsed campaign spec (see the module docstring).
+
+    Attributes
+    ----------
+    name, seed, chunk_size : from ``[campaign]``.
+    base : dict
+        ``[base]`` as written.
+    rows : dict of name -> (n,) array
+        The axes' columns over all episodes (the product of the axes, first axis slowest).
+    random_columns : tuple of str
+        The columns of random axes (the others are grid columns).
+    text : str
+        The spec's TOML text; ``digest`` is its SHA-256 (the dataset's manifest records it).
+    """
+
+    name: str
+    seed: int
+    chunk_size: int
+    base: dict[str, Any]
+    rows: dict[str, Array]
+    text: str
+    random_columns: tuple[str, ...] = ()
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+    @property
+    def size(self) -> int:
+        return len(next(iter(self.rows.values()))) if self.rows else 1
+
+    def nominal(self) -> RobotParams:
+        return robot_params(self.base.get("robot", "report"))
+
+    def config(self) -> EpisodeConfig:
+        """The episodes' :class:`EpisodeConfig` from ``[base]``."""
+        fields = {k: v for k, v in self.base.items() if k not in _OTHER_BASE}
+        known = {f.name for f in dataclasses.fields(EpisodeConfig)}
+        if set(fields) - known:
+            raise UserInputError(
+                f"[base]: unknown keys {sorted(set(fields) - known)}; known are"
+                f" {', '.join(sorted(known | set(_OTHER_BASE)))}"
+            )
+        try:
+            return EpisodeConfig(**fields)
+        except (UserInputError, TypeError) as exc:
+            raise UserInputError(f"[base]: {exc}") from None
+
+    def seeds(self, index: Sequence[int] | None = None) -> NDArray[np.int64]:
+        """The seeds of episodes ``index`` (default all): ``SeedSequence([seed, i])``'s first
+        63 bits, so that any episode can be re-run alone."""
+        index = range(self.size) if index is None else index
+        words = [np.random.SeedSequence([self.seed, int(i)]).generate_state(1, np.uint64)[0]
+                 for i in index]  # fmt: skip
+        return (np.array(words, dtype=np.uint64) >> np.uint64(1)).astype(np.int64)
+
+    def plant(self, i: int) -> RobotParams:
+        """The simulated robot of episode ``i`` (the nominal one with the plant columns)."""
+        nominal = self.nominal()
+        changes = {}
+        for name, values in self.rows.items():
+            kind, _, param = name.partition(".")
+            if kind == "scale":
+                changes[param] = nominal.value_of(param) * float(values[i])
+            elif kind == "param":
+                changes[param] = float(values[i])
+        try:
+            return nominal.replace(**changes) if changes else nominal
+        except UserInputError as exc:
+            raise UserInputError(f"episode {i}: the plant is not a robot: {exc}") from None
+
+    def chunks(self) -> list[Chunk]:
+        """Episodes grouped by plant (in episode order), cut into ``chunk_size`` pieces."""
+        plant_cols = [v for k, v in self.rows.items() if k.startswith(("scale.", "param."))]
+        keys = np.column_stack(plant_cols) if plant_cols else np.zeros((self.size, 0))
+        _, group = np.unique(keys, axis=0, return_inverse=True)
+        group = np.asarray(group).reshape(-1)
+        out: list[Chunk] = []
+        for g in sorted(set(group.tolist()), key=lambda g: int(np.argmax(group == g))):
+            members = np.flatnonzero(group == g)
+            for start in range(0, members.size, self.chunk_size):
+                out.append(Chunk(len(out), members[start : start + self.chunk_size]))
+        return out
+
+    def start_states(self, orbit, index: Sequence[int]) -> Array:
+        """Initial states (k, 4) of episodes ``index`` on the nominal ``orbit``."""
+        index = np.asarray(index, dtype=int)
+        start = self.base.get("start", "orbit")
+        if start not in ("orbit", "rest"):
+            raise UserInputError(f"[base].start: 'orbit' or 'rest', got {start!r}")
+        if "orbit_phi" in self.rows:
+            states = orbit.state(self.rows["orbit_phi"][index])
+        elif start == "orbit":
+            states = np.repeat(orbit.state(np.array(orbit.phi0))[None], index.size, axis=0)
+        else:
+            states = np.zeros((index.size, 4))
+        for j, name in enumerate(("theta0", "phi0", "dtheta0", "dphi0")):
+            if name in self.rows:
+                states[:, j] = self.rows[name][index]
+        return states
+
+
+def _spec_from_text(text: str, where: str) -> CampaignSpec:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"{where}: not valid TOML ({exc})") from None
+    unknown = set(data) - {"campaign", "base", "axes"}
+    if unknown:
+        raise UserInputError(f"{where}: unknown tables {sorted(unknown)} (campaign, base, axes)")
+    head, base, axes = data.get("campaign", {}), data.get("base", {}), data.get("axes", [])
+    seed, chunk = head.get("seed", 0), head.get("chunk_size", 512)
+    for key, value, lo in (("seed", seed, 0), ("chunk_size", chunk, 1)):
+        if not isinstance(value, int) or isinstance(value, bool) or value < lo:
+            raise UserInputError(f"{where}: [campaign].{key} must be an integer >= {lo}")
+    if base.get("robot", "report") not in ROBOTS:
+        raise UserInputError(f"{where}: [base].robot must be one of {sorted(ROBOTS)}")
+    if not isinstance(axes, list):
+        raise UserInputError(f"{where}: axes are [[axes]] tables")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 2**31]))  # the random axes' draws
+    tables = [_axis_table(a, f"{where}: axes[{i}]", rng) for i, a in enumerate(axes)]
+    names = [n for t in tables for n in t]
+    if len(set(names)) != len(names):
+        raise UserInputError(f"{where}: a column appears in two axes")
+    if int(np.prod([len(next(iter(t.values()))) for t in tables])) > _MAX_EPISODES:
+        raise UserInputError(f"{where}: more than {_MAX_EPISODES} episodes")
+    rows: dict[str, Array] = {}
+    lengths = [len(next(iter(t.values()))) for t in tables]
+    for combo in (np.array(list(itertools.product(*map(range, lengths)))),) if tables else ():
+        for t, pick in zip(tables, combo.T, strict=True):
+            rows.update({name: values[pick] for name, values in t.items()})
+    randoms = tuple(n for a, t in zip(axes, tables, strict=True) if a.get("kind") == "random"
+                    for n in t)  # fmt: skip
+    spec = CampaignSpec(str(head.get("name", where)), seed, chunk, base, rows, text, randoms)
+    spec.config()  # the episode settings are checked now, not in a worker
+    return spec
+
+
+def load_spec(path: str | Path) -> CampaignSpec:
+    """Read a spec file, or a shipped spec by name (``roa-report``, ``robustness``)."""
+    path = Path(path)
+    if not path.exists() and (SPECS_DIR / f"{path}.toml").exists():
+        path = SPECS_DIR / f"{path}.toml"
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, IsADirectoryError):
+        shipped = ", ".join(sorted(p.stem for p in SPECS_DIR.glob("*.toml")))
+        raise UserInputError(f"SPEC {path}: no such file (shipped specs: {shipped})") from None
+    return _spec_from_text(text, str(path))
+
+
+def shipped_spec(name: str) -> CampaignSpec:
+    """A spec shipped with the package."""
+    return load_spec(SPECS_DIR / f"{name}.toml")

@@ -1,0 +1,194 @@
+"""Running a campaign: chunks on local processes or a Dask cluster, results as a Parquet dataset.
+
+The dataset is a folder: ``_manifest.json`` (the spec's text and SHA-256, the chunk count, the
+fingerprint of the source code that ran it) and one ``chunk-NNNNN.parquet`` per finished chunk,
+each written to a temporary file and renamed, so a killed run leaves whole chunks only.
+``resume`` skips the chunks on disk (the manifest's spec digest and source fingerprint must
+match). Read it with :func:`read_dataset` or ``pandas.read_parquet(DIR)``.
+
+Every chunk is one :func:`~butterfly_mj.mujoco.sweep.run_sweep` of the episodes of one plant, on
+one MuJoCo thread (the engines parallelise over chunks), under the one controller designed on the
+nominal robot; the parent process alone writes files.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from butterfly_mj.cache import source_fingerprint
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import atomic_path
+from butterfly_mj.mujoco.files import load_model
+from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
+from butterfly_mj.studies.campaign import NOISE_COLUMNS, CampaignSpec, Chunk
+
+__all__ = ["ENGINES", "run_chunk", "run_campaign", "read_dataset", "MANIFEST"]
+
+ENGINES = ("local", "dask")
+MANIFEST = "_manifest.json"  # a leading _: Parquet readers skip it
+#: Per-episode result columns, after the episode number, its chunk, its seed and the axes.
+METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N", "slip_max",
+           "torque_peak_Nm", "end_time_s")  # fmt: skip
+
+
+def run_chunk(spec: CampaignSpec, chunk: Chunk, controller) -> dict[str, np.ndarray]:
+    """The result columns of one chunk (pure: the same inputs give the same columns anywhere)."""
+    index = chunk.index
+    plant = spec.plant(int(index[0]))
+    states = spec.start_states(controller.orbit, index)
+    noise = None
+    if any(name in spec.rows for name in NOISE_COLUMNS):
+        zero = np.zeros(spec.size)
+        noise = np.column_stack([spec.rows.get(n, zero)[index] for n in NOISE_COLUMNS])
+    limit = spec.rows["torque_limit"][index] if "torque_limit" in spec.rows else None
+    seeds = spec.seeds(index)
+    perturbation = Perturbation(state_noise=noise, seeds=seeds, torque_limit=limit)
+    result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
+                       batch_size=index.size, nthread=1, perturbation=perturbation)  # fmt: skip
+    columns = {"episode": index.astype(np.int64), "chunk": np.full(index.size, chunk.number),
+               "seed": seeds}  # fmt: skip
+    columns.update({name: values[index] for name, values in spec.rows.items()})
+    columns.update({f"start_{k}": states[:, j] for j, k in enumerate(("theta", "phi", "dtheta",
+                                                                        "dphi"))})  # fmt: skip
+    sweep = result.columns()
+    columns.update({name: np.asarray(sweep[name]) for name in METRICS})
+    return columns
+
+
+def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
+    spec, chunk, controller = args
+    return chunk.number, run_chunk(spec, chunk, controller)
+
+
+def _chunk_path(out: Path, number: int) -> Path:
+    return out / f"chunk-{number:05d}.parquet"
+
+
+def _prepare(out: Path, spec: CampaignSpec, chunks: list[Chunk], resume: bool) -> set[int]:
+    """Write or check the manifest; the chunk numbers already on disk."""
+    manifest = out / MANIFEST
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if not resume:
+            raise UserInputError(f"--out {out}: holds a campaign already; --resume it or choose"
+                                 " another folder")  # fmt: skip
+        if old.get("spec_sha256") != spec.digest:
+            raise UserInputError(f"--resume: {out} holds another campaign ({old.get('name')!r},"
+                                 " its spec differs)")  # fmt: skip
+        if old.get("source") != source_fingerprint():
+            raise UserInputError(f"--resume: {out} was run by other code (source fingerprint"
+                                 f" {old.get('source')}); its chunks would not match")  # fmt: skip
+        return {c.number for c in chunks if _chunk_path(out, c.number).exists()}
+    if out.exists() and any(out.iterdir()):
+        raise UserInputError(f"--out {out}: not empty and not a campaign folder")
+    out.mkdir(parents=True, exist_ok=True)
+    data = {"name": spec.name, "spec_sha256": spec.digest, "spec": spec.text, "episodes": spec.size,
+            "chunks": len(chunks), "source": source_fingerprint()}  # fmt: skip
+    with atomic_path(manifest) as tmp:
+        tmp.write_text(json.dumps(data, indent=1))
+    return set()
+
+
+def _write_chunk(out: Path, number: int, columns: dict[str, np.ndarray]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.table({k: pa.array(np.asarray(v).tolist() if k == "verdict" else v)
+                      for k, v in columns.items()})  # fmt: skip
+    with atomic_path(_chunk_path(out, number)) as tmp:
+        pq.write_table(table, tmp)
+
+
+def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | None) -> Iterator:
+    """(chunk number, columns) as the chunks finish."""
+    if engine == "local" and (workers == 1 or len(tasks) == 1):
+        yield from map(_task, tasks)
+    elif engine == "local":
+        # spawn: MuJoCo's thread pools do not survive a fork
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            try:
+                yield from pool.imap_unordered(_task, tasks)
+            finally:
+                pool.terminate()  # an interrupted run loses only the chunks in flight
+    else:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise UserInputError("--engine dask: install butterfly-mj[cluster]") from None
+        with Client(scheduler) as client:
+            futures = [client.submit(_task, t, pure=False) for t in tasks]
+            try:
+                for future in as_completed(futures):
+                    yield future.result()
+            finally:
+                client.cancel(futures)
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    controller,
+    out: str | Path,
+    *,
+    engine: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[int, dict[str, np.ndarray]], None] | None = None,
+) -> dict[str, Any]:
+    """Run (or finish) the campaign ``spec`` into the dataset folder ``out``.
+
+    Parameters
+    ----------
+    controller
+        The vectorised controller designed on the nominal robot (with ``orbit`` and
+        ``transverse``), as :func:`~butterfly_mj.mujoco.sweep.run_sweep` takes it.
+    engine : {"local", "dask"}
+        Processes on this machine (``workers``, default the CPU count) or the Dask scheduler at
+        ``scheduler`` (``None``: a local cluster).
+    progress : callable, optional
+        Called with (episodes, columns) after each chunk.
+
+    Returns
+    -------
+    dict
+        ``chunks``, ``chunks_run`` (this time), ``chunks_skipped`` (found on disk), ``episodes``.
+    """
+    if engine not in ENGINES:
+        raise UserInputError(f"--engine: one of {', '.join(ENGINES)}, got {engine!r}")
+    out = Path(out)
+    chunks = spec.chunks()
+    done = _prepare(out, spec, chunks, resume)
+    tasks = [(spec, c, controller) for c in chunks if c.number not in done]
+    workers = workers or os.cpu_count() or 1
+    for number, columns in _results(engine, tasks, workers, scheduler):
+        _write_chunk(out, number, columns)
+        if progress is not None:
+            progress(len(columns["episode"]), columns)
+    return {"chunks": len(chunks), "chunks_run": len(tasks), "chunks_skipped": len(done),
+            "episodes": spec.size}  # fmt: skip
+
+
+def read_dataset(out: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(manifest, columns sorted by episode) of a dataset folder; every chunk must be there."""
+    import pyarrow.parquet as pq
+
+    out = Path(out)
+    try:
+        manifest = json.loads((out / MANIFEST).read_text())
+    except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
+        raise UserInputError(f"DIR {out}: not a campaign folder (no {MANIFEST})") from None
+    files = sorted(out.glob("chunk-*.parquet"))
+    if len(files) != manifest["chunks"]:
+        raise UserInputError(f"DIR {out}: {len(files)} of {manifest['chunks']} chunks finished;"
+                             " `campaign run --resume` completes it")  # fmt: skip
+    table = pq.read_table(files)
+    columns = {name: table.column(name).to_numpy() for name in table.column_names}
+    order = np.argsort(columns["episode"], kind="stable")
+    return manifest, {k: np.asarray(v)[order] for k, v in columns.items()}

@@ -1,0 +1,184 @@
+"""Campaigns: the spec, seeds and chunks; a row re-run alone; the engines' datasets equal;
+SIGTERM and --resume give the uninterrupted dataset; report and compare on the command line."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from butterfly_mj.cli import main
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.studies.campaign import Chunk, _spec_from_text, shipped_spec
+from butterfly_mj.studies.campaign_run import read_dataset, run_campaign, run_chunk
+from butterfly_mj.studies.roa import report_grid
+
+SMALL = """
+[campaign]
+name = "small"
+seed = 11
+chunk_size = 2
+
+[base]
+vhc = "designed"
+duration = 0.4
+judge_window_s = 0.2
+
+[[axes]]
+kind = "grid"
+"scale.m" = [0.9, 1.1]
+
+[[axes]]
+kind = "random"
+n = 3
+orbit_phi = [0.0, 6.283185307179586]
+"noise.phi" = [0.0, 0.003]
+torque_limit = [0.005, 0.05]
+"""
+
+
+@pytest.fixture(scope="module")
+def small():
+    return _spec_from_text(SMALL, "small")
+
+
+@pytest.fixture(scope="module")
+def controller(small):
+    from butterfly_mj.planning.presets import orbit_from_preset
+    from controllers import EPISODE_Q, stabilize
+
+    return stabilize(orbit_from_preset(small.nominal(), "designed"), Q=EPISODE_Q).controller
+
+
+def _equal(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(
+        np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a
+    )
+
+
+def test_the_spec_is_the_product_of_its_axes_with_one_seed_per_episode(small):
+    assert small.size == 6
+    np.testing.assert_array_equal(small.rows["scale.m"], [0.9, 0.9, 0.9, 1.1, 1.1, 1.1])
+    # the random axis' rows repeat under each grid value, drawn from the spec's seed
+    np.testing.assert_array_equal(small.rows["orbit_phi"][:3], small.rows["orbit_phi"][3:])
+    again = _spec_from_text(SMALL, "again")
+    assert all(np.array_equal(small.rows[k], again.rows[k]) for k in small.rows)
+    seeds = small.seeds()
+    assert len(set(seeds.tolist())) == 6 and np.array_equal(small.seeds([4]), seeds[[4]])
+    chunks = small.chunks()  # one plant per chunk, chunk_size 2
+    assert [c.index.tolist() for c in chunks] == [[0, 1], [2], [3, 4], [5]]
+    assert small.plant(4).m == pytest.approx(1.1 * small.nominal().m)
+
+
+def test_the_shipped_specs(small):
+    roa = shipped_spec("roa-report")
+    states = roa.start_states(None, range(roa.size))
+    np.testing.assert_array_equal(states, report_grid(11))  # the `roa` command's grid, in order
+    robustness = shipped_spec("robustness")
+    assert robustness.size >= 20_000 and len({c.number for c in robustness.chunks()}) >= 25
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[[axes]]\nkind = 'grid'\nspin = [1.0]", "unknown column 'spin'"),
+        ("[[axes]]\nkind = 'random'\nphi0 = [0.0, 1.0]", "needs n"),
+        ("[[axes]]\nkind = 'grid'\nphi0 = []", "a list of finite numbers"),
+        ("[[axes]]\nkind = 'sobol'\nphi0 = [0.0]", "'grid' or 'random'"),
+        ("[base]\nduration = -1.0", "duration"),
+        ("[base]\nspeed = 1.0", "unknown keys ['speed']"),
+        ("[campaign]\nchunk_size = 0", "chunk_size"),
+        ("[results]\n", "unknown tables"),
+        ("[[axes]]\nkind = 'grid'\n'scale.m' = [-1.0]", None),  # refused when the plant is made
+    ],
+)
+def test_bad_specs_are_refused_naming_the_problem(text, message):
+    if message is None:
+        with pytest.raises(UserInputError, match="episode 0: the plant is not a robot"):
+            _spec_from_text(text, "bad").plant(0)
+        return
+    with pytest.raises(UserInputError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        _spec_from_text(text, "bad")
+
+
+def test_an_episode_rerun_alone_reproduces_its_row(small, controller):
+    """Noise, torque limit and verdict of an episode depend on nothing but the episode."""
+    together = run_chunk(small, small.chunks()[2], controller)  # episodes 3 and 4
+    alone = run_chunk(small, Chunk(9, np.array([4])), controller)
+    for name, values in alone.items():
+        if name != "chunk":
+            np.testing.assert_array_equal(values, together[name][1:], err_msg=name)
+
+
+def test_workers_and_a_dask_cluster_give_the_same_dataset(small, controller, tmp_path):
+    from distributed import LocalCluster
+
+    run_campaign(small, controller, tmp_path / "one", workers=1)
+    run_campaign(small, controller, tmp_path / "two", workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as cluster:
+        run_campaign(small, controller, tmp_path / "dask", engine="dask",
+                     scheduler=cluster.scheduler_address)  # fmt: skip
+    manifest, one = read_dataset(tmp_path / "one")
+    assert manifest["episodes"] == 6 and set(one["verdict"]) <= {
+        "attracted",
+        "not_converged",
+        "slip",
+        "lost_contact",
+    }
+    assert _equal(one, read_dataset(tmp_path / "two")[1])
+    assert _equal(one, read_dataset(tmp_path / "dask")[1])
+    import pandas as pd
+
+    frame = pd.read_parquet(tmp_path / "one")
+    assert len(frame) == 6 and "transverse_norm_final" in frame.columns
+    with pytest.raises(UserInputError, match="holds a campaign already"):
+        run_campaign(small, controller, tmp_path / "one")
+
+
+def test_sigterm_then_resume_gives_the_uninterrupted_dataset(small, controller, tmp_path):
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    run_campaign(small, controller, whole, workers=1)
+    argv = [sys.executable, "-m", "butterfly_mj.cli", "campaign", "run", str(spec), "--out",
+            str(part), "--workers", "1", "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not list(part.glob("chunk-*.parquet")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(60) == 143, proc.stderr.read().decode()
+    finished = len(list(part.glob("chunk-*.parquet")))
+    assert 1 <= finished < 4 and not list(part.glob(".chunk*"))  # no partial files left
+    with pytest.raises(UserInputError, match="chunks finished"):
+        read_dataset(part)
+    assert main(["campaign", "run", str(spec), "--out", str(part), "--resume", "--no-progress",
+                 "--json", str(tmp_path / "run.json")]) == 0  # fmt: skip
+    skipped = json.loads((tmp_path / "run.json").read_text())["chunks_skipped"]
+    assert skipped == finished
+    assert _equal(read_dataset(whole)[1], read_dataset(part)[1])
+    os.remove(part / "_manifest.json")  # not a campaign folder any more, and not empty
+    assert main(["campaign", "run", str(spec), "--out", str(part), "--no-progress"]) == 2
+
+
+def test_report_and_compare_on_the_command_line(small, controller, tmp_path):
+    out = tmp_path / "c"
+    run_campaign(small, controller, out, workers=1)
+    report = tmp_path / "r.json"
+    argv = ["campaign", "report", str(out), "--json", str(report), "--plot", str(tmp_path)]
+    assert main(argv) == 0
+    data = json.loads(report.read_text())
+    assert data["episodes"] == 6 and sum(data["verdicts"].values()) == 6
+    survival = data["survival"]["scale.m"]
+    assert [row["value"] for row in survival] == [0.9, 1.1] and sum(r["n"] for r in survival) == 6
+    assert {row.keys() >= {"low", "high"} for row in data["survival"]["orbit_phi"]} == {True}
+    assert (tmp_path / "campaign_survival.png").exists()
+    compare = tmp_path / "cmp.json"
+    assert main(["campaign", "compare", str(out), str(out), "--json", str(compare)]) == 0
+    assert json.loads(compare.read_text())["verdict_agreement"] == 1.0
+    assert main(["campaign", "report", str(tmp_path / "nothing")]) == 2
+    assert main(["campaign", "run", str(tmp_path / "missing.toml")]) == 2
