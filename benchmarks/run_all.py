@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks import (  # noqa: E402
+    bench_campaign,
     bench_commands,
     bench_episode,
     bench_model,
@@ -47,6 +48,7 @@ SECTIONS = [
         bench_episode.run,
     ),
     ("Rendering (640 x 480, EGL/Mesa on the CPU)", bench_render.run),
+    ("Campaigns (one MuJoCo thread per chunk)", bench_campaign.run),
     ("Whole commands (fresh cache folder, then warm)", bench_commands.run),
 ]
 

@@ -44,7 +44,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             bar.update(n)
 
         kw = dict(engine=args.engine, workers=args.workers, scheduler=args.scheduler)
-        summary = run_campaign(spec, controller, out, resume=args.resume, progress=progress, **kw)
+        kw.update(model=args.model, resume=args.resume, progress=progress)
+        summary = run_campaign(spec, controller, out, **kw)
     return deliver(args, Report(f"campaign run {spec.name}", {**summary, "out": str(out)}))
 
 
@@ -74,6 +75,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", type=Path, help="dataset (renders/campaigns/NAME)")
     p.add_argument("--engine", choices=("local", "dask"), default="local", help="where chunks run")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: a local one)")
+    p.add_argument("--model", choices=("mujoco", "analytic"), default="mujoco",
+                   help="MuJoCo, or the analytic loop with unilateral contact")  # fmt: skip
     add_option(p, "--workers", None, "local processes (default: the CPUs)", lo=1, hi=512, kind=int)
     p.add_argument("--resume", action="store_true", help="skip the chunks already in --out")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")

@@ -32,17 +32,23 @@ from butterfly_mj.studies.campaign import NOISE_COLUMNS, CampaignSpec, Chunk
 __all__ = ["ENGINES", "run_chunk", "run_campaign", "read_dataset", "MANIFEST"]
 
 ENGINES = ("local", "dask")
+MODELS = ("mujoco", "analytic")
 MANIFEST = "_manifest.json"  # a leading _: Parquet readers skip it
 #: Per-episode result columns, after the episode number, its chunk, its seed and the axes.
 METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N", "slip_max",
            "torque_peak_Nm", "end_time_s")  # fmt: skip
 
 
-def run_chunk(spec: CampaignSpec, chunk: Chunk, controller) -> dict[str, np.ndarray]:
-    """The result columns of one chunk (pure: the same inputs give the same columns anywhere)."""
+def run_chunk(
+    spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco"
+) -> dict[str, np.ndarray]:
+    """The result columns of one chunk (pure: the same inputs give the same columns anywhere);
+    ``model="analytic"``: :func:`_analytic_columns` instead of MuJoCo."""
     index = chunk.index
     plant = spec.plant(int(index[0]))
     states = spec.start_states(controller.orbit, index)
+    if model == "analytic":
+        return _analytic_columns(spec, chunk, controller, plant, states)
     noise = None
     if any(name in spec.rows for name in NOISE_COLUMNS):
         zero = np.zeros(spec.size)
@@ -52,26 +58,70 @@ def run_chunk(spec: CampaignSpec, chunk: Chunk, controller) -> dict[str, np.ndar
     perturbation = Perturbation(state_noise=noise, seeds=seeds, torque_limit=limit)
     result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
                        batch_size=index.size, nthread=1, perturbation=perturbation)  # fmt: skip
-    columns = {"episode": index.astype(np.int64), "chunk": np.full(index.size, chunk.number),
-               "seed": seeds}  # fmt: skip
-    columns.update({name: values[index] for name, values in spec.rows.items()})
-    columns.update({f"start_{k}": states[:, j] for j, k in enumerate(("theta", "phi", "dtheta",
-                                                                        "dphi"))})  # fmt: skip
+    columns = _head(spec, chunk, states)
     sweep = result.columns()
     columns.update({name: np.asarray(sweep[name]) for name in METRICS})
     return columns
 
 
+def _head(spec: CampaignSpec, chunk: Chunk, states: np.ndarray) -> dict[str, np.ndarray]:
+    index = chunk.index
+    columns = {"episode": index.astype(np.int64), "chunk": np.full(index.size, chunk.number),
+               "seed": spec.seeds(index)}  # fmt: skip
+    columns.update({name: values[index] for name, values in spec.rows.items()})
+    names = ("theta", "phi", "dtheta", "dphi")
+    columns.update({f"start_{k}": states[:, j] for j, k in enumerate(names)})
+    return columns
+
+
+def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.ndarray]:
+    """The analytic closed loop with the unilateral rule: the sampled-data loop on the
+    generalized model (RK4, the torque held per control period); an episode ends
+    ``lost_contact`` where F_n < 0, ``diverged`` on a non-finite state, and else is judged on
+    the transverse norm over the last ``judge_window_s`` as in MuJoCo."""
+    from butterfly_mj.model.dynamics import GeneralizedModel
+    from butterfly_mj.model.sampled_sim import simulate_sampled
+
+    if any(n in spec.rows for n in (*NOISE_COLUMNS, "torque_limit")):
+        raise UserInputError("--model analytic: the spec's noise and torque-limit axes are"
+                             " MuJoCo's only")  # fmt: skip
+    config = spec.config()
+    period = 1.0 / config.control_rate
+    run = simulate_sampled(GeneralizedModel(plant), controller, states, config.duration,
+                           control_period=period, unilateral=True,
+                           torque_limit=config.torque_limit)  # fmt: skip
+    norm = np.linalg.norm(controller.transverse(run.states), axis=-1)
+    window = run.t >= config.duration - config.judge_window_s - 1e-9
+    worst = np.max(np.where(np.isnan(norm[:, window]), np.inf, norm[:, window]), axis=1)
+    judged = np.where(worst <= config.converge_tol, "attracted", "not_converged")
+    verdict = np.where(run.diverged, "diverged", np.where(run.lost_contact, "lost_contact", judged))
+    finished = ~(run.diverged | run.lost_contact)
+    nan = np.full(states.shape[0], np.nan)
+    columns = _head(spec, chunk, states)
+    columns.update({
+        "verdict": verdict.astype(object),
+        "transverse_norm_final": np.where(finished, worst, np.nan),
+        "time_to_converge_s": nan,
+        "Fn_min_N": np.nanmin(np.where(np.isfinite(run.Fn), run.Fn, np.inf), axis=1),
+        "slip_max": nan,
+        "torque_peak_Nm": np.nanmax(np.abs(np.nan_to_num(run.torque)), axis=1),
+        "end_time_s": run.end_time_s.astype(float),
+    })  # fmt: skip
+    return columns
+
+
 def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
-    spec, chunk, controller = args
-    return chunk.number, run_chunk(spec, chunk, controller)
+    spec, chunk, controller, model = args
+    return chunk.number, run_chunk(spec, chunk, controller, model)
 
 
 def _chunk_path(out: Path, number: int) -> Path:
     return out / f"chunk-{number:05d}.parquet"
 
 
-def _prepare(out: Path, spec: CampaignSpec, chunks: list[Chunk], resume: bool) -> set[int]:
+def _prepare(
+    out: Path, spec: CampaignSpec, chunks: list[Chunk], resume: bool, model: str
+) -> set[int]:
     """Write or check the manifest; the chunk numbers already on disk."""
     manifest = out / MANIFEST
     if manifest.exists():
@@ -82,6 +132,8 @@ def _prepare(out: Path, spec: CampaignSpec, chunks: list[Chunk], resume: bool) -
         if old.get("spec_sha256") != spec.digest:
             raise UserInputError(f"--resume: {out} holds another campaign ({old.get('name')!r},"
                                  " its spec differs)")  # fmt: skip
+        if old.get("model", "mujoco") != model:
+            raise UserInputError(f"--resume: {out} was run with --model {old.get('model')}")
         if old.get("source") != source_fingerprint():
             raise UserInputError(f"--resume: {out} was run by other code (source fingerprint"
                                  f" {old.get('source')}); its chunks would not match")  # fmt: skip
@@ -90,7 +142,7 @@ def _prepare(out: Path, spec: CampaignSpec, chunks: list[Chunk], resume: bool) -
         raise UserInputError(f"--out {out}: not empty and not a campaign folder")
     out.mkdir(parents=True, exist_ok=True)
     data = {"name": spec.name, "spec_sha256": spec.digest, "spec": spec.text, "episodes": spec.size,
-            "chunks": len(chunks), "source": source_fingerprint()}  # fmt: skip
+            "chunks": len(chunks), "model": model, "source": source_fingerprint()}  # fmt: skip
     with atomic_path(manifest) as tmp:
         tmp.write_text(json.dumps(data, indent=1))
     return set()
@@ -140,6 +192,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
+    model: str = "mujoco",
     progress: Callable[[int, dict[str, np.ndarray]], None] | None = None,
 ) -> dict[str, Any]:
     """Run (or finish) the campaign ``spec`` into the dataset folder ``out``.
@@ -149,6 +202,8 @@ def run_campaign(
     controller
         The vectorised controller designed on the nominal robot (with ``orbit`` and
         ``transverse``), as :func:`~butterfly_mj.mujoco.sweep.run_sweep` takes it.
+    model : {"mujoco", "analytic"}
+        MuJoCo, or the analytic sampled-data loop with the unilateral contact rule.
     engine : {"local", "dask"}
         Processes on this machine (``workers``, default the CPU count) or the Dask scheduler at
         ``scheduler`` (``None``: a local cluster).
@@ -164,8 +219,10 @@ def run_campaign(
         raise UserInputError(f"--engine: one of {', '.join(ENGINES)}, got {engine!r}")
     out = Path(out)
     chunks = spec.chunks()
-    done = _prepare(out, spec, chunks, resume)
-    tasks = [(spec, c, controller) for c in chunks if c.number not in done]
+    if model not in MODELS:
+        raise UserInputError(f"--model: one of {', '.join(MODELS)}, got {model!r}")
+    done = _prepare(out, spec, chunks, resume, model)
+    tasks = [(spec, c, controller, model) for c in chunks if c.number not in done]
     workers = workers or os.cpu_count() or 1
     for number, columns in _results(engine, tasks, workers, scheduler):
         _write_chunk(out, number, columns)

@@ -182,3 +182,29 @@ def test_report_and_compare_on_the_command_line(small, controller, tmp_path):
     assert json.loads(compare.read_text())["verdict_agreement"] == 1.0
     assert main(["campaign", "report", str(tmp_path / "nothing")]) == 2
     assert main(["campaign", "run", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_the_analytic_unilateral_loop_runs_the_same_spec(controller, tmp_path):
+    """Started on the orbit, the ball stays on the rims of the analytic unilateral loop as in
+    MuJoCo, and compare reports their agreement (here complete)."""
+    text = (
+        SMALL.split("[[axes]]")[0]
+        + """
+[[axes]]
+kind = "grid"
+orbit_phi = [0.0, 1.5, 3.0]
+"""
+    )
+    spec = _spec_from_text(text, "analytic")
+    mujoco_dir, analytic_dir = tmp_path / "m", tmp_path / "a"
+    run_campaign(spec, controller, mujoco_dir, workers=1)
+    run_campaign(spec, controller, analytic_dir, workers=1, model="analytic")
+    _, a = read_dataset(analytic_dir)
+    assert set(a["verdict"]) <= {"attracted", "not_converged"} and np.all(a["Fn_min_N"] > 0)
+    out = tmp_path / "cmp.json"
+    assert (
+        main(["campaign", "compare", str(mujoco_dir), str(analytic_dir), "--json", str(out)]) == 0
+    )
+    assert json.loads(out.read_text())["attracted_agreement"] == 1.0
+    with pytest.raises(UserInputError, match="noise and torque-limit axes are MuJoCo's only"):
+        run_campaign(_spec_from_text(SMALL, "noisy"), controller, tmp_path / "x", model="analytic")
