@@ -174,6 +174,20 @@ class TransverseLQR:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u
 
+    def torque_and_transverse(self, states: ArrayLike) -> tuple[Array, Array]:
+        """Torques ``(n,)`` [N m] and x_perp ``(n, 3)`` of states ``(n, 4)``, sharing the table
+        lookup at the states (a sweep needs both every control period)."""
+        x = np.asarray(states, dtype=float)
+        cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
+        table = self._lookup(cols[1])
+        u, a_th, a_ph = self._law(np.moveaxis(table, -1, 0), *cols, VECTOR)
+        if self.hold_period is not None:
+            mid = self._midpoint(*cols, a_th, a_ph)
+            u = self._law(np.moveaxis(self._lookup(mid[1]), -1, 0), *mid, VECTOR)[0]
+        if self.torque_limit is not None:
+            u = np.clip(u, -self.torque_limit, self.torque_limit)
+        return u, self._transverse(x, table)
+
     def describe(self) -> dict[str, Any]:
         return {
             "type": "TransverseLQR",

@@ -10,8 +10,8 @@ a second, and finished simulations are not stepped again).
 
 Per episode it records the verdict and metrics: the largest transverse norm over the judging
 window, the time after which the transverse norm stayed below the tolerance, the smallest normal
-force (from the ball's acceleration: m (a - g) is the summed contact force), the largest slip speed
-and torque.
+force (from the ball's acceleration: m (a - g) is the summed contact force, at the first physics
+step of each control period as a single episode reads it), the largest slip speed and torque.
 """
 
 from __future__ import annotations
@@ -183,6 +183,7 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     noise = None
     if perturbation.state_noise is not None:
         noise = _Noise(perturbation.state_noise, perturbation.seeds)
+    both = getattr(controller, "torque_and_transverse", None)
     steps_done = 0
     # The structure of run_episode: per control period, read, control, pose (with the
     # impedance), then the period's physics steps; the end rule once per period.
@@ -196,13 +197,17 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             alive, x = alive[finite], x[finite]
         if not alive.size:
             break
-        seen = x if noise is None else x + noise.at(k, alive)
-        u = np.asarray(controller(seen), dtype=float).reshape(-1)
+        if noise is None and both is not None:  # one table lookup for the two
+            u, x_perp = both(x)
+        else:
+            u = controller(x if noise is None else x + noise.at(k, alive))
+            x_perp = controller.transverse(x)  # of the true state
+        u = np.asarray(u, dtype=float).reshape(-1)
         if limits is not None:
             u = np.clip(u, -limits[alive], limits[alive])
         elif limit is not None:
             u = np.clip(u, -limit, limit)
-        norm = np.linalg.norm(controller.transverse(x), axis=1)
+        norm = np.linalg.norm(x_perp, axis=1)
         last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
         if step * dt >= judge_from:
             worst[alive] = np.maximum(worst[alive], norm)
@@ -213,9 +218,10 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             if sub:
                 runner.update_contact_geometry(alive, impedance=False)
             runner.advance(u if sub == 0 else None, alive)
-            if step + sub >= rule.settle_steps:
+            if sub == 0 and step >= rule.settle_steps:
                 # The summed contact force on the ball, solved at the state before the step,
-                # along the outward normal n_out = k x tau of that state's tangent (world).
+                # along the outward normal n_out = k x tau of that state's tangent (world); at
+                # each period's first step, as a single episode reads its forces.
                 tx, ty = runner.world_tangents(alive)
                 ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
                 fn_min[alive] = np.minimum(fn_min[alive], mass * (-ax * ty + (ay - gravity_y) * tx))

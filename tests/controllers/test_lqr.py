@@ -125,3 +125,12 @@ def test_gramian_of_a_constant_system_by_matrix_exponentials():
     expected = np.trapezoid(integrand, s, axis=0)
     W = controllability_gramian(lambda t: A, lambda t: B, T, 3)
     np.testing.assert_allclose(W, expected, rtol=1e-6, atol=1e-9)
+
+
+def test_torque_and_transverse_share_one_lookup_with_the_same_numbers(controller, designed):
+    """The sweep's combined call gives exactly the separate calls' floats."""
+    rng = np.random.default_rng(3)
+    x = designed.state(rng.uniform(0, 2 * np.pi, 50)) + rng.normal(0, 0.05, (50, 4))
+    u, x_perp = controller.torque_and_transverse(x)
+    np.testing.assert_array_equal(u, controller(x))
+    np.testing.assert_array_equal(x_perp, controller.transverse(x))
