@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import itertools
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -244,8 +243,12 @@ def _spec_from_text(text: str, where: str) -> CampaignSpec:
             raise UserInputError(f"{where}: [campaign].{key} must be an integer >= {lo}")
     if base.get("robot", "report") not in ROBOTS:
         raise UserInputError(f"{where}: [base].robot must be one of {sorted(ROBOTS)}")
-    if not isinstance(axes, list):
-        raise UserInputError(f"{where}: axes are [[axes]] tables")
+    if (
+        not isinstance(base, dict)
+        or not isinstance(axes, list)
+        or not all(isinstance(a, dict) for a in axes)
+    ):
+        raise UserInputError(f"{where}: [base] is a table and the axes are [[axes]] tables")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 2**31]))  # the random axes' draws
     tables = [_axis_table(a, f"{where}: axes[{i}]", rng) for i, a in enumerate(axes)]
     names = [n for t in tables for n in t]
@@ -254,9 +257,10 @@ def _spec_from_text(text: str, where: str) -> CampaignSpec:
     if int(np.prod([len(next(iter(t.values()))) for t in tables])) > _MAX_EPISODES:
         raise UserInputError(f"{where}: more than {_MAX_EPISODES} episodes")
     rows: dict[str, Array] = {}
-    lengths = [len(next(iter(t.values()))) for t in tables]
-    for combo in (np.array(list(itertools.product(*map(range, lengths)))),) if tables else ():
-        for t, pick in zip(tables, combo.T, strict=True):
+    if tables:  # every combination of the axes' rows, the first axis slowest
+        lengths = [len(next(iter(t.values()))) for t in tables]
+        picks = np.indices(lengths).reshape(len(tables), -1)
+        for t, pick in zip(tables, picks, strict=True):
             rows.update({name: values[pick] for name, values in t.items()})
     randoms = tuple(n for a, t in zip(axes, tables, strict=True) if a.get("kind") == "random"
                     for n in t)  # fmt: skip

@@ -93,6 +93,7 @@ def test_the_shipped_specs(small):
         ("[base]\nspeed = 1.0", "unknown keys ['speed']"),
         ("[campaign]\nchunk_size = 0", "chunk_size"),
         ("[results]\n", "unknown tables"),
+        ("axes = [1]", "the axes are [[axes]] tables"),
         ("[[axes]]\nkind = 'grid'\n'scale.m' = [-1.0]", None),  # refused when the plant is made
     ],
 )
