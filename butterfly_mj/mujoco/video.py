@@ -87,12 +87,21 @@ class EpisodeVideo:
             raise UserInputError(f"--camera: {camera!r} is not a scene camera ({names})")
         self.path = Path(path)
         self.fps, self.width, self.height, self.camera = fps, width, height, camera
-        self._writer = cv2.VideoWriter(
-            str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height)
-        )
-        if not self._writer.isOpened():
-            raise UserInputError(f"--video {path}: OpenCV cannot write an mp4 file there")
+        # The renderer (the slow part) first, then the writer: a signal during either leaves
+        # no file behind (a writer never released would write it again when collected).
         self._renderer = make_renderer(model, width, height, samples=4 if antialias else 0)
+        try:
+            self._writer = cv2.VideoWriter(
+                str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height)
+            )
+            if not self._writer.isOpened():
+                raise UserInputError(f"--video {path}: OpenCV cannot write an mp4 file there")
+        except BaseException:
+            if getattr(self, "_writer", None) is not None:
+                self._writer.release()
+            self._renderer.close()
+            self.path.unlink(missing_ok=True)
+            raise
         self.frames = 0
         #: Optional ``annotate(bgr_image, camera_name)`` drawing into each frame (the camera
         #: sensor's detection).
