@@ -111,12 +111,8 @@ def dissipation_terms(
     e = -k.rolling_resistance * xp.tanh(spin_rate / ROLLING_SIGN_SCALE) * ds / R
     s_dot = ds * dphi
     c, s = xp.cos(theta), xp.sin(theta)
-    fn0 = k.m * (
-        dtheta * dtheta * (rx * ty - ry * tx)
-        + 2.0 * dtheta * s_dot
-        - s_dot * s_dot * curvature
-        + k.mg / k.m * (c * tx - s * ty)
-    )
+    turning = dtheta * dtheta * (rx * ty - ry * tx) + 2.0 * dtheta * s_dot  # plates turning
+    fn0 = k.m * (turning - s_dot * s_dot * curvature) + k.mg * (c * tx - s * ty)
     return q_theta, q_phi, e, fn0, k.m * (rx * tx + ry * ty)
 
 

@@ -58,16 +58,18 @@ def run_chunk(
     perturbation = Perturbation(state_noise=noise, seeds=seeds, torque_limit=limit)
     result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
                        batch_size=index.size, nthread=1, perturbation=perturbation)  # fmt: skip
-    columns = _head(spec, chunk, states)
+    columns = _head(spec, chunk, states, seeds)
     sweep = result.columns()
     columns.update({name: np.asarray(sweep[name]) for name in METRICS})
     return columns
 
 
-def _head(spec: CampaignSpec, chunk: Chunk, states: np.ndarray) -> dict[str, np.ndarray]:
+def _head(spec: CampaignSpec, chunk: Chunk, states: np.ndarray, seeds: np.ndarray
+          ) -> dict[str, np.ndarray]:  # fmt: skip
+    """The columns every result row starts with: episode, chunk, seed, the axes, the start."""
     index = chunk.index
     columns = {"episode": index.astype(np.int64), "chunk": np.full(index.size, chunk.number),
-               "seed": spec.seeds(index)}  # fmt: skip
+               "seed": seeds}  # fmt: skip
     columns.update({name: values[index] for name, values in spec.rows.items()})
     names = ("theta", "phi", "dtheta", "dphi")
     columns.update({f"start_{k}": states[:, j] for j, k in enumerate(names)})
@@ -97,7 +99,7 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
     verdict = np.where(run.diverged, "diverged", np.where(run.lost_contact, "lost_contact", judged))
     finished = ~(run.diverged | run.lost_contact)
     nan = np.full(states.shape[0], np.nan)
-    columns = _head(spec, chunk, states)
+    columns = _head(spec, chunk, states, spec.seeds(chunk.index))
     columns.update({
         "verdict": verdict.astype(object),
         "transverse_norm_final": np.where(finished, worst, np.nan),

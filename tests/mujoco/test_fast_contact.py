@@ -55,9 +55,8 @@ def test_the_ball_starts_at_its_static_penetration(params):
     assert max(moved) < 1e-3 * depth
 
 
-@pytest.mark.skipif(not native.available(), reason="the C extension was not built")
-def test_native_steps_are_bit_identical_to_python(sim_designed, designed, controller):
-    sim = sim_designed
+def _assert_native_equals_python(sim, designed, controller) -> None:
+    """One second from phi = 0.4 on the designed orbit: the native and Python logs are equal."""
     x0 = designed.state(np.array(0.4))
     config = EpisodeConfig(duration=1.0)
     fast = run_episode(sim, controller, x0, config, period_s=designed.period, native=True)
@@ -65,6 +64,11 @@ def test_native_steps_are_bit_identical_to_python(sim_designed, designed, contro
     for name in fast.ARRAYS:
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
     assert fast.contact_drops == slow.contact_drops
+
+
+@pytest.mark.skipif(not native.available(), reason="the C extension was not built")
+def test_native_steps_are_bit_identical_to_python(sim_designed, designed, controller):
+    _assert_native_equals_python(sim_designed, designed, controller)
 
 
 @pytest.fixture(scope="module")
@@ -111,12 +115,8 @@ def test_a_dissipative_ball_in_closed_loop_native_equals_python(params, designed
     rolling = ButterflyMujoco.from_params(params.replace(rolling_resistance=1e-5))
     assert isinstance(native.period_steps(damped), native.NativeSteps)
     assert isinstance(native.period_steps(rolling), native.PythonSteps)
+    _assert_native_equals_python(damped, designed, controller)
     x0 = designed.state(np.array(0.4))
-    config = EpisodeConfig(duration=1.0)
-    fast = run_episode(damped, controller, x0, config, period_s=designed.period, native=True)
-    slow = run_episode(damped, controller, x0, config, period_s=designed.period, native=False)
-    for name in fast.ARRAYS:
-        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
     config = EpisodeConfig(duration=2 * designed.period)
     for sim in (damped, rolling):
         summary = run_episode(sim, controller, x0, config, period_s=designed.period).summary()
