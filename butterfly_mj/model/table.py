@@ -13,6 +13,8 @@ Example
 >>> table = PeriodicTable(0.0, 2 * np.pi, np.column_stack([np.sin(x), np.cos(x)]))
 >>> bool(np.allclose(table.row(1.0), table(np.array(1.0)), atol=1e-14))
 True
+>>> bool(np.allclose(table(np.array([1.0, 7.0])), table.spline([1.0, 7.0 - 2 * np.pi]), atol=1e-14))
+True
 """
 
 from __future__ import annotations
@@ -53,8 +55,16 @@ class PeriodicTable:
         self._n = n
 
     def __call__(self, x: ArrayLike) -> Array:
-        """The columns at ``x`` (any shape S), shape ``S + (k,)``."""
-        return self.spline(np.mod(np.asarray(x, dtype=float) - self.x0, self.period))
+        """The columns at ``x`` (any shape S), shape ``S + (k,)``: the spline's own cubic pieces
+        in Horner form (scipy's ``PPoly.__call__`` costs about 0.1 ms a call in argument
+        handling, which a sweep of a few live episodes pays twice per control period)."""
+        x = np.asarray(x, dtype=float)
+        r = np.mod(x.reshape(-1) - self.x0, self.period)
+        i = np.minimum((r / self._h).astype(np.intp), self._n - 1)
+        t = (r - i * self._h)[:, None]
+        c = self._coef[i]  # (m, k, 4): the t^3, t^2, t, 1 coefficients
+        out = ((c[..., 0] * t + c[..., 1]) * t + c[..., 2]) * t + c[..., 3]
+        return out.reshape(x.shape + (c.shape[1],))
 
     def row(self, x: float) -> list[float]:
         """The columns at one abscissa, as Python floats."""

@@ -14,3 +14,15 @@ def test_the_float_row_is_the_spline_and_periodic():
         assert np.allclose(row, table.row(float(q) + 2.0), rtol=0, atol=1e-12)
     # it interpolates its samples
     assert np.allclose(table(x[:-1]), values[:-1], atol=1e-14)
+
+
+def test_the_array_path_is_scipys_spline_for_any_shape():
+    """The Horner evaluation of the pieces equals scipy's own evaluation of the same spline."""
+    x = np.linspace(0.0, 1.5, 97)
+    values = np.column_stack([np.sin(2 * np.pi * x / 1.5), np.cos(4 * np.pi * x / 1.5) ** 3])
+    table = PeriodicTable(-0.2, 1.5, values)
+    q = np.random.default_rng(1).uniform(-10, 10, (3, 7))
+    got = table(q)
+    assert got.shape == (3, 7, 2)
+    np.testing.assert_allclose(got, table.spline(np.mod(q + 0.2, 1.5)), rtol=0, atol=1e-14)
+    assert table(np.array(0.4)).shape == (2,)
