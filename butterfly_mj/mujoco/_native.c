@@ -74,15 +74,16 @@ static void rim_frame(const butterfly_setup *s, double v, double out[6]) {
 static double py_max(double x, double lo) { return lo > x ? lo : x; } /* Python's max(x, lo) */
 static double py_min(double x, double hi) { return hi < x ? hi : x; } /* Python's min(x, hi) */
 
-/* runtime.ButterflyMujoco._floats then contact.plate_frame */
-static void plate_state(const butterfly_setup *s, const mjData *d, double st[6]) {
+/* runtime.ButterflyMujoco._floats then contact.plate_frame, from one simulation's qpos, qvel */
+static void plate_state_of(const butterfly_setup *s, const double *qpos, const double *qvel,
+                           double st[6]) {
   double th = 0.0, dth = 0.0;
   if (s->hinge_qpos >= 0) {
-    th = d->qpos[s->hinge_qpos];
-    dth = d->qvel[s->hinge_dof];
+    th = qpos[s->hinge_qpos];
+    dth = qvel[s->hinge_dof];
   }
-  double px = d->qpos[s->ball_qpos], py = d->qpos[s->ball_qpos + 1];
-  double vx = d->qvel[s->ball_dof], vy = d->qvel[s->ball_dof + 1];
+  double px = qpos[s->ball_qpos], py = qpos[s->ball_qpos + 1];
+  double vx = qvel[s->ball_dof], vy = qvel[s->ball_dof + 1];
   double rvx = vx + dth * py, rvy = vy - dth * px;
   double c = cos(th), sn = sin(th);
   st[0] = th;
@@ -93,9 +94,14 @@ static void plate_state(const butterfly_setup *s, const mjData *d, double st[6])
   st[5] = -sn * rvx + c * rvy;
 }
 
-/* contact.tangent_pose (one iteration), runtime._pose_boxes and contact.impedance */
-static void pose_boxes(const butterfly_setup *s, mjModel *m, butterfly_state *w,
-                       const double st[6], int impedance) {
+static void plate_state(const butterfly_setup *s, const mjData *d, double st[6]) {
+  plate_state_of(s, d->qpos, d->qvel, st);
+}
+
+/* contact.tangent_pose (one iteration), runtime._pose_boxes and contact.impedance, into the
+   body_pos (nbody x 3), body_quat (nbody x 4) and pair_solimp (npair x mjNIMP) of a model */
+static void pose_into(const butterfly_setup *s, butterfly_state *w, const double st[6],
+                      int impedance, double *body_pos, double *body_quat, double *pair_solimp) {
   double th = st[0], dth = st[1], cx = st[2], cy = st[3], vx = st[4], vy = st[5];
   double r[6];
   double v = w->vartheta;
@@ -119,10 +125,10 @@ static void pose_boxes(const butterfly_setup *s, mjModel *m, butterfly_state *w,
   w->posed_theta = th;
   for (int i = 0; i < s->nbox; i++) {
     int b = s->box_body[i];
-    m->body_pos[3 * b] = x;
-    m->body_pos[3 * b + 1] = y;
-    m->body_quat[4 * b] = qw;
-    m->body_quat[4 * b + 3] = qz;
+    body_pos[3 * b] = x;
+    body_pos[3 * b + 1] = y;
+    body_quat[4 * b] = qw;
+    body_quat[4 * b + 3] = qz;
   }
   if (impedance && s->adaptive) {
     double nx = -ty, ny = tx;
@@ -133,7 +139,41 @@ static void pose_boxes(const butterfly_setup *s, mjModel *m, butterfly_state *w,
     double into = s->g * (sin(th) * nx + cos(th) * ny);
     double ratio = py_min(py_max(away, 0.0), INFINITY) / py_min(py_max(into, 1e-6), INFINITY);
     double dimp = py_min(py_max(1.0 - s->safety * ratio, s->d_low), s->d_high);
-    for (int i = 0; i < s->npair; i++) m->pair_solimp[mjNIMP * i] = dimp;
+    for (int i = 0; i < s->npair; i++) pair_solimp[mjNIMP * i] = dimp;
+  }
+}
+
+static void pose_boxes(const butterfly_setup *s, mjModel *m, butterfly_state *w,
+                       const double st[6], int impedance) {
+  pose_into(s, w, st, impedance, m->body_pos, m->body_quat, m->pair_solimp);
+}
+
+/* The rows of many simulations of one mujoco.batch.Batch: strides in doubles per simulation. */
+typedef struct {
+  const double *qpos, *qvel;
+  long qpos_stride, qvel_stride;
+  double *body_pos, *body_quat, *pair_solimp;
+  long body_pos_stride, body_quat_stride, pair_solimp_stride;
+  double *vartheta, *tx, *ty, *posed_theta; /* per simulation: the last pose */
+} butterfly_batch;
+
+/* BatchRunner.update_contact_geometry for the simulations ids[0..n): pose each one's boxes
+   (and with impedance its contact impedance) for its current state, as a single simulation. */
+void butterfly_pose_batch(const butterfly_setup *s, const butterfly_batch *b, const long *ids,
+                          int n, int impedance) {
+  double st[6];
+  butterfly_state w;
+  for (int j = 0; j < n; j++) {
+    long i = ids[j];
+    plate_state_of(s, b->qpos + i * b->qpos_stride, b->qvel + i * b->qvel_stride, st);
+    w.vartheta = b->vartheta[i];
+    pose_into(s, &w, st, impedance, b->body_pos + i * b->body_pos_stride,
+              b->body_quat + i * b->body_quat_stride,
+              b->pair_solimp ? b->pair_solimp + i * b->pair_solimp_stride : NULL);
+    b->vartheta[i] = w.vartheta;
+    b->tx[i] = w.tx;
+    b->ty[i] = w.ty;
+    b->posed_theta[i] = w.posed_theta;
   }
 }
 

@@ -32,6 +32,7 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco.native import batch_poses
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 __all__ = ["BatchRunner"]
@@ -51,10 +52,20 @@ class BatchRunner:
     nsim : int
     nthread : int
         MuJoCo threads (0: all CPUs).
+    native : bool
+        Pose the contact boxes in C when the extension is built
+        (:class:`~butterfly_mj.mujoco.native.BatchPoses`); the poses agree with the numpy
+        path's to rounding.
     """
 
     def __init__(
-        self, params: RobotParams, model: mujoco.MjModel, nsim: int, nthread: int = 0
+        self,
+        params: RobotParams,
+        model: mujoco.MjModel,
+        nsim: int,
+        nthread: int = 0,
+        *,
+        native: bool = True,
     ) -> None:
         if nsim < 1:
             raise UserInputError(f"nsim: must be at least 1, got {nsim}")
@@ -88,9 +99,17 @@ class BatchRunner:
         self._tangent = (np.ones(nsim), np.zeros(nsim))
         self._posed_theta = np.zeros(nsim)
         self._impedance_rule = contact.impedance_rule(model, params.g)
-        self._penetration = ButterflyMujoco(params, model).static_penetration
+        one = ButterflyMujoco(params, model)
+        self._penetration = one.static_penetration
+        self.pair_solimp = None
         if self._impedance_rule is not None:
             self.pair_solimp = self.batch.expand("pair_solimp")
+        # The poses in C when the extension is built (BUTTERFLY_MJ_NATIVE=0: numpy).
+        self._native = native and batch_poses(one, {
+            "qpos": self.qpos, "qvel": self.qvel, "body_pos": self.body_pos,
+            "body_quat": self.body_quat, "pair_solimp": self.pair_solimp,
+            "vartheta": self._vartheta, "tx": self._tangent[0], "ty": self._tangent[1],
+            "posed_theta": self._posed_theta})  # fmt: skip
 
     def _ids(self, ids: ArrayLike | None) -> NDArray[np.intp] | slice:
         return slice(None) if ids is None else np.asarray(ids, dtype=np.intp)
@@ -112,7 +131,7 @@ class BatchRunner:
         v[:, j], v[:, j + 1] = pose["vx"], pose["vy"]
         v[:, j + 2 : j + 5] = 0.0
         v[:, j + 5] = pose["spin"]
-        self._vartheta = pose["vartheta"].copy()
+        self._vartheta[:] = pose["vartheta"]  # in place: the native poses point into it
         self._turns = pose["turns"]
         self._last_phi = x[:, 1].copy()
         self.update_contact_geometry()
@@ -161,6 +180,10 @@ class BatchRunner:
     def update_contact_geometry(self, ids: ArrayLike | None = None, impedance: bool = True) -> None:
         """Pose the tangent boxes of the simulations ``ids`` for their current state and, with
         ``impedance``, set their contact impedance (:func:`contact.impedance`)."""
+        if self._native:
+            ids = np.arange(self.nsim) if ids is None else ids
+            self._native.pose(ids, impedance)
+            return
         sel = self._ids(ids)
         th, dth, cx, cy, vx, vy = self._plate_frame(sel)
         v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(

@@ -27,7 +27,7 @@ from butterfly_mj.model.xp import SCALAR
 from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
-__all__ = ["PythonSteps", "NativeSteps", "period_steps", "available"]
+__all__ = ["PythonSteps", "NativeSteps", "BatchPoses", "batch_poses", "period_steps", "available"]
 
 MAX_TERMS = 64
 
@@ -87,6 +87,8 @@ def _library():
     lib.butterfly_begin.argtypes = [p, p, p, p]
     lib.butterfly_steps.restype = ctypes.c_int
     lib.butterfly_steps.argtypes = [p, p, p, p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p]
+    lib.butterfly_pose_batch.restype = None
+    lib.butterfly_pose_batch.argtypes = [p, p, p, ctypes.c_int, ctypes.c_int]
     return lib, ctypes.cast(libmujoco.mj_step, p).value
 
 
@@ -95,32 +97,97 @@ def available() -> bool:
     return _library() is not None
 
 
+def _setup_of(sim: ButterflyMujoco) -> tuple[_Setup, np.ndarray]:
+    """The C setup of ``sim``'s model (and the array it points into, to keep alive)."""
+    rim = sim.rim
+    terms = rim._terms
+    if len(terms) > MAX_TERMS:
+        raise ValueError("rim: too many terms for the native path")
+    s = _Setup()
+    s.c0, s.nterms = rim.c0, len(terms)
+    for i, (k, a, b) in enumerate(terms):
+        s.k[i], s.a[i], s.b[i] = k, a, b
+    s.hinge_qpos, s.hinge_dof = sim.hinge_qpos, sim.hinge_dof
+    s.ball_qpos, s.ball_dof = sim.ball_qpos, sim.ball_dof
+    s.nbox = len(sim.box_bodies)
+    for i, body in enumerate(sim.box_bodies):
+        s.box_body[i] = body
+    s.npair, s.depth, s.radius = sim.model.npair, sim.box_depth, sim.radius
+    rule = sim._impedance_rule
+    s.adaptive = rule is not None
+    if rule is not None:
+        s.g, s.d_high, s.d_low, s.safety = rule
+    front = np.ascontiguousarray(sim._geom_front, dtype=np.int32)
+    s.geom_front = front.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+    s.ball_geom = sim.ball_geom
+    return s, front
+
+
+class _Batch(ctypes.Structure):
+    _fields_ = [
+        ("qpos", ctypes.c_void_p),
+        ("qvel", ctypes.c_void_p),
+        ("qpos_stride", ctypes.c_long),
+        ("qvel_stride", ctypes.c_long),
+        ("body_pos", ctypes.c_void_p),
+        ("body_quat", ctypes.c_void_p),
+        ("pair_solimp", ctypes.c_void_p),
+        ("body_pos_stride", ctypes.c_long),
+        ("body_quat_stride", ctypes.c_long),
+        ("pair_solimp_stride", ctypes.c_long),
+        ("vartheta", ctypes.c_void_p),
+        ("tx", ctypes.c_void_p),
+        ("ty", ctypes.c_void_p),
+        ("posed_theta", ctypes.c_void_p),
+    ]
+
+
+class BatchPoses:
+    """The tangent-box poses of a :class:`~butterfly_mj.mujoco.batch.BatchRunner`'s live
+    simulations in C (the per-physics-step work that a sweep's few live episodes otherwise pay
+    in numpy's per-call overhead). The same C functions as a single simulation's native steps;
+    against the numpy path the poses agree to rounding (numpy's ``arctan2`` is not libm's)."""
+
+    def __init__(self, sim: ButterflyMujoco, lib, arrays: dict[str, np.ndarray]) -> None:
+        self._lib = lib
+        self._setup, self._front = _setup_of(sim)
+        self._arrays = arrays  # kept alive: the C struct points into them
+        b = _Batch()
+        for name in ("qpos", "qvel", "body_pos", "body_quat", "pair_solimp"):
+            a = arrays.get(name)
+            if a is None:
+                continue
+            setattr(b, name, a.ctypes.data)
+            setattr(b, f"{name}_stride", a.strides[0] // a.itemsize)
+        for name in ("vartheta", "tx", "ty", "posed_theta"):
+            a = arrays[name]
+            if not (a.flags.c_contiguous and a.dtype == np.float64):
+                raise ValueError(f"BatchPoses: {name} must be a contiguous float64 array")
+            setattr(b, name, a.ctypes.data)
+        self._batch = b
+        self._args = (ctypes.addressof(self._setup), ctypes.addressof(b))
+
+    def pose(self, ids: np.ndarray, impedance: bool) -> None:
+        """Pose the boxes of simulations ``ids`` (int array) for their current states."""
+        ids = np.ascontiguousarray(ids, dtype=np.int64)
+        self._lib.butterfly_pose_batch(*self._args, ids.ctypes.data, ids.size, int(impedance))
+
+
+def batch_poses(sim: ButterflyMujoco, arrays: dict[str, np.ndarray]) -> BatchPoses | None:
+    """:class:`BatchPoses` for a batch of ``sim``'s model, or None without the extension."""
+    found = _library()
+    plain = sim.tangent_boxes and len(sim.rim._terms) <= MAX_TERMS
+    if found is None or not plain:
+        return None
+    return BatchPoses(sim, found[0], arrays)
+
+
 class NativeSteps:
     """The native physics steps of one simulation (see the module docstring)."""
 
     def __init__(self, sim: ButterflyMujoco, lib, step_address: int) -> None:
         self.sim, self._lib, self._step = sim, lib, step_address
-        rim = sim.rim
-        terms = rim._terms
-        if len(terms) > MAX_TERMS:
-            raise ValueError("rim: too many terms for the native path")
-        s = _Setup()
-        s.c0, s.nterms = rim.c0, len(terms)
-        for i, (k, a, b) in enumerate(terms):
-            s.k[i], s.a[i], s.b[i] = k, a, b
-        s.hinge_qpos, s.hinge_dof = sim.hinge_qpos, sim.hinge_dof
-        s.ball_qpos, s.ball_dof = sim.ball_qpos, sim.ball_dof
-        s.nbox = len(sim.box_bodies)
-        for i, body in enumerate(sim.box_bodies):
-            s.box_body[i] = body
-        s.npair, s.depth, s.radius = sim.model.npair, sim.box_depth, sim.radius
-        rule = sim._impedance_rule
-        s.adaptive = rule is not None
-        if rule is not None:
-            s.g, s.d_high, s.d_low, s.safety = rule
-        self._front = np.ascontiguousarray(sim._geom_front, dtype=np.int32)
-        s.geom_front = self._front.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
-        s.ball_geom = sim.ball_geom
+        s, self._front = _setup_of(sim)
         self._setup, self._state = s, _State()
         self._force = np.zeros(5)
         self._drops = ctypes.c_int(0)
