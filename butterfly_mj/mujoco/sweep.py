@@ -38,7 +38,7 @@ NOISE_BLOCK = 256
 
 @dataclasses.dataclass(frozen=True)
 class Perturbation:
-    """Per-episode departures from the nominal closed loop (arrays of length n, or (n, 4)).
+    """Per-episode departures from the nominal closed loop (arrays of length n, or (n, k)).
 
     Attributes
     ----------
@@ -49,19 +49,41 @@ class Perturbation:
         Each episode's noise seed: its noise depends on nothing else (not on the batch).
     torque_limit : (n,) or None
         Motor torque limit per episode [N m] (inf: none), on top of the config's.
+    delay_periods : (n,) int or None
+        Actuation delay in whole control periods: the torque computed in period k acts in
+        period k + delay (zero torque before the first one arrives).
+    torque_quantum : (n,) or None
+        The motor's torque resolution [N m]: the command is rounded to a multiple of it (0:
+        none), before the limit.
+    ball_impulse : (n, 2) or None
+        An impulse on the ball [N s], world x and y, applied as a force over the first physics
+        step of the control period nearest ``impulse_time``; the contact reacts within it.
+    plate_impulse : (n,) or None
+        An angular impulse on the plates about the hinge [N m s], the same way.
+    impulse_time : (n,) or None
+        When the impulses act [s] (needed with either impulse).
     """
 
     state_noise: Array | None = None
     seeds: NDArray[np.int64] | None = None
     torque_limit: Array | None = None
+    delay_periods: NDArray[np.int64] | None = None
+    torque_quantum: Array | None = None
+    ball_impulse: Array | None = None
+    plate_impulse: Array | None = None
+    impulse_time: Array | None = None
 
     def __post_init__(self) -> None:
         if self.state_noise is not None and self.seeds is None:
             raise ValueError("Perturbation: state_noise needs seeds")
+        kicks = self.ball_impulse is not None or self.plate_impulse is not None
+        if kicks and self.impulse_time is None:
+            raise ValueError("Perturbation: an impulse needs impulse_time")
 
     def part(self, sel: slice) -> Perturbation:
-        return Perturbation(*(None if a is None else np.asarray(a)[sel] for a in (
-            self.state_noise, self.seeds, self.torque_limit)))  # fmt: skip
+        return Perturbation(**{f.name: None if getattr(self, f.name) is None
+                               else np.asarray(getattr(self, f.name))[sel]
+                               for f in dataclasses.fields(self)})  # fmt: skip
 
 
 class _Noise:
@@ -77,6 +99,56 @@ class _Noise:
             for i in alive.tolist():
                 self.block[i] = self.generators[i].standard_normal((NOISE_BLOCK, 4))
         return self.block[alive, k % NOISE_BLOCK] * self.sigma[alive]
+
+
+class _Actuation:
+    """Each episode's actuation delay (whole control periods) and torque resolution."""
+
+    def __init__(self, delay: NDArray[np.int64] | None, quantum: Array | None, n: int) -> None:
+        self.delay = None if delay is None else np.asarray(delay, dtype=np.int64)
+        self.quantum = None if quantum is None else np.asarray(quantum, dtype=float)
+        self.depth = 1 if self.delay is None else int(self.delay.max(initial=0)) + 1
+        self.history = np.zeros((n, self.depth))
+
+    def quantize(self, u: Array, alive: NDArray[np.intp]) -> Array:
+        if self.quantum is None:
+            return u
+        q = self.quantum[alive]
+        return np.where(q > 0, np.round(u / np.where(q > 0, q, 1.0)) * q, u)
+
+    def applied(self, u: Array, k: int, alive: NDArray[np.intp]) -> Array:
+        """The torque acting in period ``k``: the one computed ``delay`` periods before."""
+        if self.delay is None:
+            return u
+        self.history[alive, k % self.depth] = u
+        back = k - self.delay[alive]
+        return np.where(back >= 0, self.history[alive, back % self.depth], 0.0)
+
+
+class _Kicks:
+    """Impulses as generalized forces over one physics step (the ball's x, y; the hinge)."""
+
+    def __init__(self, perturbation: Perturbation, runner: BatchRunner, period_s: float) -> None:
+        n, dt = runner.nsim, float(runner.model.opt.timestep)
+        self.period = np.round(np.asarray(perturbation.impulse_time) / period_s).astype(np.int64)
+        self.force = np.zeros((n, 3))  # ball x, ball y, hinge, as forces over one step
+        if perturbation.ball_impulse is not None:
+            self.force[:, :2] = np.asarray(perturbation.ball_impulse, dtype=float) / dt
+        if perturbation.plate_impulse is not None:
+            self.force[:, 2] = np.asarray(perturbation.plate_impulse, dtype=float) / dt
+        self.qfrc = runner.batch.bind("qfrc_applied")
+        self.dofs = [runner._bv, runner._bv + 1, runner._hv]
+        self.active: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+
+    def start(self, k: int, alive: NDArray[np.intp]) -> None:
+        self.active = alive[self.period[alive] == k]
+        if self.active.size:
+            self.qfrc[np.ix_(self.active, self.dofs)] = self.force[self.active]
+
+    def stop(self) -> None:
+        if self.active.size:
+            self.qfrc[np.ix_(self.active, self.dofs)] = 0.0
+            self.active = self.active[:0]
 
 
 @dataclasses.dataclass
@@ -184,6 +256,10 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     if perturbation.state_noise is not None:
         noise = _Noise(perturbation.state_noise, perturbation.seeds)
     both = getattr(controller, "torque_and_transverse", None)
+    actuation = _Actuation(perturbation.delay_periods, perturbation.torque_quantum, n)
+    kicks = None
+    if perturbation.impulse_time is not None:
+        kicks = _Kicks(perturbation, runner, dt * per_control)
     steps_done = 0
     # The structure of run_episode: per control period, read, control, pose (with the
     # impedance), then the period's physics steps; the end rule once per period.
@@ -202,11 +278,14 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
         else:
             u = controller(x if noise is None else x + noise.at(k, alive))
             x_perp = controller.transverse(x)  # of the true state
-        u = np.asarray(u, dtype=float).reshape(-1)
+        u = actuation.quantize(np.asarray(u, dtype=float).reshape(-1), alive)
         if limits is not None:
             u = np.clip(u, -limits[alive], limits[alive])
         elif limit is not None:
             u = np.clip(u, -limit, limit)
+        u = actuation.applied(u, k, alive)
+        if kicks is not None:
+            kicks.start(k, alive)
         norm = np.linalg.norm(x_perp, axis=1)
         last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
         if step * dt >= judge_from:
@@ -221,10 +300,16 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             if sub == 0 and step >= rule.settle_steps:
                 # The summed contact force on the ball, solved at the state before the step,
                 # along the outward normal n_out = k x tau of that state's tangent (world); at
-                # each period's first step, as a single episode reads its forces.
+                # each period's first step, as a single episode reads its forces (less an
+                # impulse's force acting in that step).
                 tx, ty = runner.world_tangents(alive)
                 ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
-                fn_min[alive] = np.minimum(fn_min[alive], mass * (-ax * ty + (ay - gravity_y) * tx))
+                fn = mass * (-ax * ty + (ay - gravity_y) * tx)
+                if kicks is not None and kicks.active.size:
+                    fn -= -kicks.qfrc[alive, bv] * ty + kicks.qfrc[alive, bv + 1] * tx
+                fn_min[alive] = np.minimum(fn_min[alive], fn)
+            if sub == 0 and kicks is not None:
+                kicks.stop()
             without[alive] = rule.count_without_contact(
                 without[alive], runner.ncon[alive], step + sub
             )
