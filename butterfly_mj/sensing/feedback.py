@@ -56,6 +56,9 @@ class EstimatedFeedback:
         Half the plant's physics step [s] when its phi' is a semi-implicit Euler velocity, as in
         MuJoCo (the estimate is shifted onto it: :meth:`_position_lead`); 0 for a plant whose
         positions and velocities are one smooth trajectory.
+    first_frame_steps : int
+        Until a frame finds the ball (the first can be dropped) the motor holds zero torque; if
+        none has after this many control steps, the camera cannot see it: an error.
     """
 
     def __init__(
@@ -68,10 +71,13 @@ class EstimatedFeedback:
         torque_limit: float | None = None,
         velocity_lag_s: float = 0.0,
         describe: dict[str, Any] | None = None,
+        first_frame_steps: int = 1000,
     ) -> None:
         self.controller, self.estimator, self.source = controller, estimator, source
         self.compensate, self.torque_limit = compensate, torque_limit
         self.velocity_lag_s = velocity_lag_s
+        #: control steps the loop waits for a first frame that finds the ball (then an error)
+        self.first_frame_steps = first_frame_steps
         self._pending: collections.deque = collections.deque()
         self._step = 0
         self._enc: tuple[float, float] | None = None
@@ -102,13 +108,20 @@ class EstimatedFeedback:
         theta, phi_true, dtheta, dphi_true = (float(v) for v in state)
         enc = (theta, dtheta)
         ekf = self.estimator
-        if self._enc is None:  # the first frame initialises the ball, assumed at rest
-            phi0 = self.source.measure_state(state, phi_true)
-            if phi0 is None:
-                raise UserInputError("camera: the ball is not visible in the first frame")
+        if self._enc is None:  # the first frame that finds the ball initialises it, at rest
+            exposed = self.source.exposes(self._step)
+            phi0 = self.source.measure_state(state, phi_true) if exposed else None
+            self.frames += exposed
+            if phi0 is None:  # not found yet (a dropped frame): the motor waits, torque 0
+                self.misses += exposed
+                if self._step >= self.first_frame_steps:
+                    raise UserInputError(
+                        f"camera: no frame found the ball in the first {self._step} control"
+                        " steps (is it in view?)"
+                    )
+                self._step += 1
+                return 0.0
             ekf.reset(phi0, 0.0)
-            self.source.exposes(0)
-            self.frames += 1
         else:
             ekf.predict(self._enc, enc, self._u)
             if self.source.exposes(self._step):

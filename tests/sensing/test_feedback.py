@@ -38,3 +38,39 @@ def test_the_radius_slope_is_the_derivative_of_log_rho(params, geometry):
     slope = np.array([ekf.radius_slope(p) for p in phi])
     np.testing.assert_allclose(slope, numeric, rtol=1e-4, atol=1e-6)
     assert np.ptp(slope) > 0.5  # the figure-eight: the distance from the hinge varies strongly
+
+
+def test_the_motor_waits_for_a_first_frame_that_finds_the_ball(params, geometry, controller):
+    """A dropped first frame is no error: the torque stays 0 until a frame finds the ball,
+    which then initialises the estimate; a camera that never finds it is refused."""
+    import pytest
+
+    from butterfly_mj.errors import UserInputError
+    from butterfly_mj.sensing.camera_model import CameraModel, ModelledCamera
+    from butterfly_mj.sensing.feedback import EstimatedFeedback
+
+    class Blind(ModelledCamera):
+        def __init__(self, misses: int | None, **kw) -> None:
+            super().__init__(**kw)
+            self.misses_left = misses
+
+        def measure_state(self, state, phi_near):
+            if self.misses_left is None or self.misses_left > 0:
+                self.misses_left = None if self.misses_left is None else self.misses_left - 1
+                return None
+            return super().measure_state(state, phi_near)
+
+    def loop(misses):
+        cam = Blind(misses, model=CameraModel(rate_hz=100.0, delay_s=0.0), control_dt=1e-3)
+        ekf = BallEKF(params, dt=1e-3, sigma_phi=1e-3, geometry=geometry)
+        return EstimatedFeedback(controller, ekf, cam, first_frame_steps=50)
+
+    state = np.array([0.0, 0.4, 0.0, 0.5])
+    fb = loop(2)  # frames at steps 0 and 10 are lost, the one at step 20 finds the ball
+    torques = [fb(state) for _ in range(21)]
+    assert torques[:20] == [0.0] * 20 and torques[20] != 0.0
+    assert fb.estimator.phi == 0.4 and (fb.frames, fb.misses) == (3, 2)  # the frame, noiseless
+    blind = loop(None)
+    with pytest.raises(UserInputError, match="no frame found the ball"):
+        for _ in range(60):
+            blind(state)
