@@ -132,11 +132,9 @@ def cmd_roa(args: argparse.Namespace) -> int:
 
     params, config, orbit, ctrl = _setup(args)
     model = load_model(params)
-    steps = 5 * args.points**3 * config.duration / model.opt.timestep
-    with _bar(args, steps, "roa", unit="ep-step") as bar:
-        report = roa_report(
-            params, model, ctrl, orbit, points=args.points, config=config, progress=bar.update
-        )
+    with _bar(args, 5 * args.points**3, "roa", unit="episode") as bar:
+        report = roa_report(params, model, ctrl, orbit, points=args.points, config=config,
+                            progress=bar.update, workers=args.workers)  # fmt: skip
     return deliver(args, report)
 
 
@@ -231,6 +229,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_outputs(p)
     p = command(sub, "roa", cmd_roa)
     add_option(p, "--points", 11, "grid points per range", lo=1, hi=41, kind=int)
+    add_option(p, "--workers", None, "processes (default: the CPU count)", lo=1, hi=1024, kind=int)
     episode = ("duration", "converge_tol", "control_rate", "slip_threshold", "seed")
     _engine_options(p, *episode, duration=10.0)
     add_outputs(p, log="write the per-state outcome: STEM.npz")

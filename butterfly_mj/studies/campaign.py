@@ -30,8 +30,22 @@ Columns an axis may set:
 * the plant, which the controller does not know: ``scale.NAME`` (a factor on the nominal value)
   or ``param.NAME`` (the value) for any ``--param`` name;
 * sensing: ``noise.theta``, ``noise.phi``, ``noise.dtheta``, ``noise.dphi`` (standard deviation
-  of white noise on the state the controller reads);
-* actuation: ``torque_limit`` [N m].
+  of white noise on the state the controller reads); or the camera model (the encoder for the
+  plates, modelled frames of the ball through the delay-aware estimator, as ``butterfly-mj
+  episode --sensor camera-model``): ``camera.rate_hz``, ``camera.delay_s``, ``camera.jitter_s``,
+  ``camera.noise_rad``, ``camera.bias_rad``, ``camera.dropout``, over ``[base] camera = {...}``
+  (the same names; any camera column or ``[base] sensor = "camera-model"`` selects it);
+* actuation: ``torque_limit`` [N m]; ``actuation.delay`` [s] (rounded to whole control
+  periods: the torque computed in one period acts that many periods later); ``actuation.quantum``
+  [N m] (the motor's torque resolution: the command is rounded to a multiple of it);
+* disturbances: ``impulse.ball`` [N s] in the direction ``impulse.ball_angle`` [rad, world
+  frame: 0 along +x, pi/2 up; default 0], ``impulse.plates`` [N m s] about the hinge, both at
+  ``impulse.time`` [s] (required with either): a force over the first physics step of the control
+  period nearest that time, so the contact reacts to it as to a blow.
+
+With the camera model the episodes run one at a time (each its own estimator) on the single
+episode's loop, and they take the start, plant and ``torque_limit`` columns only; the other
+columns run batched.
 
 Episode ``i`` has the seed ``SeedSequence([seed, i])``; a chunk holds episodes of one plant only
 and its result depends on nothing but its episodes (not on the engine, the worker or the other
@@ -59,9 +73,13 @@ __all__ = [
     "SPECS_DIR",
     "START_COLUMNS",
     "NOISE_COLUMNS",
+    "ACTUATION_COLUMNS",
+    "IMPULSE_COLUMNS",
+    "CAMERA_COLUMNS",
     "CampaignSpec",
     "Chunk",
     "load_spec",
+    "spec_from_text",
     "shipped_spec",
 ]
 
@@ -70,12 +88,17 @@ Array = NDArray[np.float64]
 SPECS_DIR = Path(__file__).resolve().parent / "campaigns"
 START_COLUMNS = ("theta0", "phi0", "dtheta0", "dphi0")
 NOISE_COLUMNS = ("noise.theta", "noise.phi", "noise.dtheta", "noise.dphi")
-_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start")
+ACTUATION_COLUMNS = ("actuation.delay", "actuation.quantum")
+IMPULSE_COLUMNS = ("impulse.ball", "impulse.ball_angle", "impulse.plates", "impulse.time")
+CAMERA_FIELDS = ("rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout")
+CAMERA_COLUMNS = tuple(f"camera.{name}" for name in CAMERA_FIELDS)
+_BATCH_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS)
+_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera")
 _MAX_EPISODES = 10_000_000
 
 
 def _column_ok(name: str) -> bool:
-    if name in START_COLUMNS or name in NOISE_COLUMNS or name in ("orbit_phi", "torque_limit"):
+    if name in (*START_COLUMNS, *_BATCH_ONLY, *CAMERA_COLUMNS, "orbit_phi", "torque_limit"):
         return True
     kind, _, param = name.partition(".")
     return kind in ("scale", "param") and is_settable(param)
@@ -91,7 +114,9 @@ def _axis_table(axis: dict[str, Any], where: str, rng: np.random.Generator) -> d
         if not _column_ok(name):
             raise UserInputError(
                 f"{where}: unknown column {name!r} (start: {', '.join(START_COLUMNS)}, orbit_phi;"
-                " plant: scale.NAME, param.NAME; sensing: noise.theta ...; torque_limit)"
+                " plant: scale.NAME, param.NAME; sensing: noise.theta ..., camera.rate_hz ...;"
+                " actuation: torque_limit, actuation.delay, actuation.quantum; disturbances:"
+                " impulse.ball, impulse.ball_angle, impulse.plates, impulse.time)"
             )
     if kind == "grid":
         values = []
@@ -174,6 +199,27 @@ class CampaignSpec:
         except (UserInputError, TypeError) as exc:
             raise UserInputError(f"[base]: {exc}") from None
 
+    @property
+    def sensing(self) -> str:
+        """``state`` (batched) or ``camera-model`` (episodes one at a time)."""
+        if any(name in self.rows for name in CAMERA_COLUMNS):
+            return "camera-model"
+        return str(self.base.get("sensor", "state"))
+
+    def camera_model(self, i: int, seed: int):
+        """The :class:`~butterfly_mj.sensing.camera_model.CameraModel` of episode ``i``:
+        ``[base] camera`` with the episode's camera columns, its draws seeded by ``seed``."""
+        from butterfly_mj.sensing.camera_model import CameraModel
+
+        numbers = dict(self.base.get("camera", {}))
+        for name in CAMERA_FIELDS:
+            if f"camera.{name}" in self.rows:
+                numbers[name] = float(self.rows[f"camera.{name}"][i])
+        try:
+            return CameraModel(**numbers, seed=int(seed) % 2**32)
+        except (UserInputError, TypeError) as exc:
+            raise UserInputError(f"episode {i}: the camera model: {exc}") from None
+
     def seeds(self, index: Sequence[int] | None = None) -> NDArray[np.int64]:
         """The seeds of episodes ``index`` (default all): ``SeedSequence([seed, i])``'s first
         63 bits, so that any episode can be re-run alone."""
@@ -228,7 +274,8 @@ class CampaignSpec:
         return states
 
 
-def _spec_from_text(text: str, where: str) -> CampaignSpec:
+def spec_from_text(text: str, where: str) -> CampaignSpec:
+    """Parse a spec from its TOML ``text``; ``where`` names it in errors."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -265,8 +312,40 @@ def _spec_from_text(text: str, where: str) -> CampaignSpec:
     randoms = tuple(n for a, t in zip(axes, tables, strict=True) if a.get("kind") == "random"
                     for n in t)  # fmt: skip
     spec = CampaignSpec(str(head.get("name", where)), seed, chunk, base, rows, text, randoms)
-    spec.config()  # the episode settings are checked now, not in a worker
+    _check_columns(spec, where)  # the episode settings are checked now, not in a worker
     return spec
+
+
+def _check_columns(spec: CampaignSpec, where: str) -> None:
+    """Refuse values and combinations the runner cannot take, naming them."""
+    config, rows = spec.config(), spec.rows
+    sensor = spec.base.get("sensor", "state")
+    if sensor not in ("state", "camera-model"):
+        raise UserInputError(f"{where}: [base].sensor: 'state' or 'camera-model', got {sensor!r}")
+    camera = spec.base.get("camera", {})
+    if not isinstance(camera, dict) or set(camera) - set(CAMERA_FIELDS):
+        raise UserInputError(f"{where}: [base].camera: a table of {', '.join(CAMERA_FIELDS)}")
+    if spec.sensing == "camera-model":
+        batch_only = sorted(set(rows) & set(_BATCH_ONLY))
+        if batch_only:
+            raise UserInputError(f"{where}: the camera model runs episodes one at a time and"
+                                 f" does not take {', '.join(batch_only)}")  # fmt: skip
+        for pick in (np.argmin, np.argmax):  # the extremes of every camera column
+            for name in CAMERA_COLUMNS:
+                if name in rows:
+                    spec.camera_model(int(pick(rows[name])), 0)
+        if not rows:
+            spec.camera_model(0, 0)
+    bounds = {"actuation.delay": (0.0, config.duration), "actuation.quantum": (0.0, np.inf),
+              "impulse.time": (0.0, config.duration), "torque_limit": (0.0, np.inf)}  # fmt: skip
+    for name, (lo, hi) in bounds.items():
+        if name in rows and not (np.all(rows[name] >= lo) and np.all(rows[name] <= hi)):
+            raise UserInputError(f"{where}: column {name} must lie in [{lo:g}, {hi:g}]")
+    kicks = {"impulse.ball", "impulse.ball_angle", "impulse.plates"} & set(rows)
+    if kicks and "impulse.time" not in rows:
+        raise UserInputError(f"{where}: {', '.join(sorted(kicks))} need impulse.time")
+    if "impulse.time" in rows and not {"impulse.ball", "impulse.plates"} & set(rows):
+        raise UserInputError(f"{where}: impulse.time without impulse.ball or impulse.plates")
 
 
 def load_spec(path: str | Path) -> CampaignSpec:
@@ -279,7 +358,7 @@ def load_spec(path: str | Path) -> CampaignSpec:
     except (FileNotFoundError, IsADirectoryError):
         shipped = ", ".join(sorted(p.stem for p in SPECS_DIR.glob("*.toml")))
         raise UserInputError(f"SPEC {path}: no such file (shipped specs: {shipped})") from None
-    return _spec_from_text(text, str(path))
+    return spec_from_text(text, str(path))
 
 
 def shipped_spec(name: str) -> CampaignSpec:

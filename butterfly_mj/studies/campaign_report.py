@@ -15,7 +15,7 @@ import numpy as np
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
 from butterfly_mj.mujoco.termination import VERDICTS
-from butterfly_mj.studies.campaign import START_COLUMNS, _spec_from_text
+from butterfly_mj.studies.campaign import START_COLUMNS, spec_from_text
 from butterfly_mj.studies.campaign_run import read_dataset
 
 __all__ = ["survival_table", "campaign_report", "compare_report", "MAX_VALUES", "BINS"]
@@ -92,7 +92,7 @@ def campaign_report(out: str | Path) -> Report:
     manifest, columns = read_dataset(out)
     verdict = columns["verdict"].astype(str)
     attracted = verdict == "attracted"
-    spec = _spec_from_text(manifest["spec"], manifest["name"])
+    spec = spec_from_text(manifest["spec"], manifest["name"])
     axes, randoms = list(spec.rows), spec.random_columns
     tables = {n: survival_table(columns[n], attracted, binned=n in randoms) for n in axes}
     counts = {v: int(np.sum(verdict == v)) for v in VERDICTS}

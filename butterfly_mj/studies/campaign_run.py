@@ -29,7 +29,15 @@ from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
 from butterfly_mj.studies.campaign import NOISE_COLUMNS, CampaignSpec, Chunk
 
-__all__ = ["ENGINES", "run_chunk", "run_campaign", "read_dataset", "MANIFEST"]
+__all__ = [
+    "ENGINES",
+    "run_chunk",
+    "perturbation",
+    "run_in_memory",
+    "run_campaign",
+    "read_dataset",
+    "MANIFEST",
+]
 
 ENGINES = ("local", "dask")
 MODELS = ("mujoco", "analytic")
@@ -40,28 +48,89 @@ METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N",
 
 
 def run_chunk(
-    spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco"
+    spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco", plant=None
 ) -> dict[str, np.ndarray]:
     """The result columns of one chunk (pure: the same inputs give the same columns anywhere);
-    ``model="analytic"``: :func:`_analytic_columns` instead of MuJoCo."""
+    ``model="analytic"``: :func:`_analytic_columns` instead of MuJoCo. ``plant``: the
+    simulated robot, when not the spec's (a caller's own parameters, as ``roa --param``)."""
     index = chunk.index
-    plant = spec.plant(int(index[0]))
+    plant = plant or spec.plant(int(index[0]))
     states = spec.start_states(controller.orbit, index)
     if model == "analytic":
         return _analytic_columns(spec, chunk, controller, plant, states)
-    noise = None
-    if any(name in spec.rows for name in NOISE_COLUMNS):
-        zero = np.zeros(spec.size)
-        noise = np.column_stack([spec.rows.get(n, zero)[index] for n in NOISE_COLUMNS])
-    limit = spec.rows["torque_limit"][index] if "torque_limit" in spec.rows else None
     seeds = spec.seeds(index)
-    perturbation = Perturbation(state_noise=noise, seeds=seeds, torque_limit=limit)
-    result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
-                       batch_size=index.size, nthread=1, perturbation=perturbation)  # fmt: skip
     columns = _head(spec, chunk, states, seeds)
+    if spec.sensing == "camera-model":
+        columns.update(_camera_columns(spec, chunk, controller, plant, states, seeds))
+        return columns
+    result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
+                       batch_size=index.size, nthread=1,
+                       perturbation=perturbation(spec, index, seeds))  # fmt: skip
     sweep = result.columns()
     columns.update({name: np.asarray(sweep[name]) for name in METRICS})
     return columns
+
+
+def perturbation(spec: CampaignSpec, index: np.ndarray, seeds: np.ndarray) -> Perturbation:
+    """The batched runner's per-episode perturbation of episodes ``index`` from the spec's
+    sensing, actuation and disturbance columns."""
+    rows, zero = spec.rows, np.zeros(index.size)
+
+    def column(name: str, default: np.ndarray | None = None) -> np.ndarray | None:
+        return rows[name][index] if name in rows else default
+
+    noise = None
+    if any(name in rows for name in NOISE_COLUMNS):
+        noise = np.column_stack([column(n, zero) for n in NOISE_COLUMNS])
+    delay = column("actuation.delay")
+    if delay is not None:
+        delay = np.round(delay * spec.config().control_rate).astype(np.int64)
+    ball = column("impulse.ball")
+    if ball is not None:
+        angle = column("impulse.ball_angle", zero)
+        ball = np.column_stack([ball * np.cos(angle), ball * np.sin(angle)])
+    return Perturbation(state_noise=noise, seeds=seeds, torque_limit=column("torque_limit"),
+                        delay_periods=delay, torque_quantum=column("actuation.quantum"),
+                        ball_impulse=ball, plate_impulse=column("impulse.plates"),
+                        impulse_time=column("impulse.time"))  # fmt: skip
+
+
+def _camera_columns(spec, chunk, controller, plant, states, seeds) -> dict[str, np.ndarray]:
+    """The metrics of episodes seen through the camera model, one single episode each (its
+    own estimator, designed like the controller on the nominal robot) on the shared loop and
+    its :class:`~butterfly_mj.mujoco.termination.Termination`; ``Fn_min_N`` is then the
+    logged contact normal force, as ``butterfly-mj episode`` reports it."""
+    from butterfly_mj.mujoco.episode import run_episode
+    from butterfly_mj.mujoco.runtime import ButterflyMujoco
+    from butterfly_mj.studies.episodes import SensorSettings, sensing_controller
+
+    config, nominal = spec.config(), spec.nominal()
+    sim = ButterflyMujoco(plant, load_model(plant))
+    sensor = SensorSettings(sensor="camera-model")
+    rows: dict[str, list] = {name: [] for name in METRICS}
+    for i, x0, seed in zip(chunk.index.tolist(), states, seeds.tolist(), strict=True):
+        camera = spec.camera_model(i, seed)
+        wrapped, _ = sensing_controller(nominal, sim, controller, sensor, camera, config)
+        log = run_episode(sim, wrapped, x0, config)
+        rule = log.termination
+        worst = log.transverse_norm_over(rule.judge_window_s)
+        verdict = rule.verdict(log.terminated_reason, worst)
+        norm = np.linalg.norm(log.x_perp, axis=1)
+        bad = np.flatnonzero(norm > rule.converge_tol)
+        settled = log.t >= rule.settle_s
+        last_bad = log.t[bad[-1]] if bad.size else 0.0
+        finished = log.terminated_reason is None
+        fn = log.Fn.sum(axis=1)[settled]
+        values = (verdict, worst if finished else np.nan,
+                  last_bad + 1.0 / config.control_rate if verdict == "attracted" else np.nan,
+                  float(fn.min()) if fn.size else np.nan,
+                  float(log.slip[settled].max()) if settled.any() else 0.0,
+                  float(np.abs(log.torque[settled]).max()) if settled.any() else 0.0,
+                  log.duration_s)  # fmt: skip
+        for name, value in zip(METRICS, values, strict=True):
+            rows[name].append(value)
+    out = {name: np.asarray(v, dtype=float) for name, v in rows.items() if name != "verdict"}
+    return {"verdict": np.asarray(rows["verdict"], dtype=object), **out}
 
 
 def _head(spec: CampaignSpec, chunk: Chunk, states: np.ndarray, seeds: np.ndarray
@@ -113,8 +182,8 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
 
 
 def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
-    spec, chunk, controller, model = args
-    return chunk.number, run_chunk(spec, chunk, controller, model)
+    spec, chunk, controller, model, *plant = args
+    return chunk.number, run_chunk(spec, chunk, controller, model, *plant)
 
 
 def _chunk_path(out: Path, number: int) -> Path:
@@ -232,6 +301,28 @@ def run_campaign(
             progress(len(columns["episode"]), columns)
     return {"chunks": len(chunks), "chunks_run": len(tasks), "chunks_skipped": len(done),
             "episodes": spec.size}  # fmt: skip
+
+
+def run_in_memory(
+    spec: CampaignSpec,
+    controller,
+    *,
+    plant=None,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """The columns of every chunk of ``spec`` (MuJoCo, local engine) on ``plant`` (default
+    the spec's), sorted by episode, with no dataset written: what a short campaign such as
+    ``butterfly-mj roa`` returns; ``progress`` gets the episodes of each finished chunk."""
+    tasks = [(spec, c, controller, "mujoco", plant) for c in spec.chunks()]
+    parts = []
+    for _, columns in _results("local", tasks, workers or os.cpu_count() or 1, None):
+        parts.append(columns)
+        if progress is not None:
+            progress(len(columns["episode"]))
+    joined = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
+    order = np.argsort(joined["episode"], kind="stable")
+    return {k: v[order] for k, v in joined.items()}
 
 
 def read_dataset(out: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

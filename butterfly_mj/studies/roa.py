@@ -15,6 +15,7 @@ ball must leave the plates at once simply fails.
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -23,9 +24,20 @@ from numpy.typing import NDArray
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import SweepResult, run_sweep
+from butterfly_mj.studies.campaign import CampaignSpec, spec_from_text
+from butterfly_mj.studies.campaign_run import run_in_memory
 
-__all__ = ["ROAResult", "report_grid", "sweep", "plot_roa", "roa_report"]
+__all__ = [
+    "ROAResult",
+    "report_grid",
+    "sweep",
+    "roa_spec",
+    "campaign_sweep",
+    "plot_roa",
+    "roa_report",
+]
 
 Array = NDArray[np.float64]
 REPORT_PHI0 = (-np.pi / 2, -np.pi / 4, 0.0, np.pi / 4, np.pi / 2)
@@ -93,13 +105,54 @@ def sweep(
     batch_size: int = 1024,
     progress: Callable[[int], None] | None = None,
 ) -> ROAResult:
-    """Simulate every initial state under ``controller`` (vectorised, with ``transverse``); an
-    episode is attracted by the rule of single episodes with the same ``config``."""
+    """Simulate every initial state under ``controller`` (vectorised, with ``transverse``) in
+    this process; an episode is attracted by the rule of single episodes with the same
+    ``config``."""
     return ROAResult(
         run_sweep(
             params, model, controller, states, config, batch_size=batch_size, progress=progress
         )
     )
+
+
+def roa_spec(points: int, config: EpisodeConfig, chunks: int = 1) -> CampaignSpec:
+    """The ``roa-report`` campaign on the report's grid with ``points`` per range (the shipped
+    spec for 11) and ``config``'s episode settings, cut into ``chunks`` equal chunks."""
+    grid = report_grid(points)
+    axes = {name: sorted(set(grid[:, j].tolist()))
+            for name, j in (("phi0", 1), ("theta0", 0), ("dphi0", 3), ("dtheta0", 2))}  # fmt: skip
+    base = {k: v for k, v in dataclasses.asdict(config).items() if v is not None}
+    lines = ["[campaign]", 'name = "roa-report"', f"seed = {config.seed}",
+             f"chunk_size = {-(-grid.shape[0] // max(1, chunks))}", "[base]", 'start = "rest"',
+             *(f"{k} = {v!r}" for k, v in base.items()), "[[axes]]", 'kind = "grid"',
+             *(f"{k} = {v!r}" for k, v in axes.items())]  # fmt: skip
+    return spec_from_text("\n".join(lines) + "\n", "roa")
+
+
+def campaign_sweep(
+    params,
+    controller,
+    points: int,
+    config: EpisodeConfig,
+    *,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> ROAResult:
+    """The report's grid (``points`` per range) as the ``roa-report`` campaign on the robot
+    ``params``, local engine: one chunk per worker process (``workers``, default the CPU
+    count), each one batched sweep of its starts on one MuJoCo thread (few, large batches: the
+    Python work of a batched step is shared by more episodes), gathered in memory. The same
+    decisions as :func:`sweep` of the grid."""
+    workers = workers or os.cpu_count() or 1
+    spec = roa_spec(points, config, chunks=workers)
+    columns = run_in_memory(spec, controller, plant=params, workers=workers, progress=progress)
+    states = np.column_stack([columns[f"start_{k}"] for k in ("theta", "phi", "dtheta", "dphi")])
+    dt = float(load_model(params).opt.timestep)
+    fields = {f.name for f in dataclasses.fields(SweepResult)} - {"states", "physics_steps"}
+    return ROAResult(SweepResult(
+        states=states, physics_steps=int(round(np.sum(columns["end_time_s"]) / dt)),
+        **{name: np.asarray(columns[name]) for name in fields},
+    ))  # fmt: skip
 
 
 def plot_roa(result: ROAResult):
@@ -134,15 +187,18 @@ def roa_report(
     points: int = 11,
     config: EpisodeConfig | None = None,
     progress: Callable[[int], None] | None = None,
+    workers: int | None = None,
 ) -> Report:
-    """The ``butterfly-mj roa`` report on the report's grid with ``points`` per range."""
+    """The ``butterfly-mj roa`` report on the report's grid with ``points`` per range: the
+    ``roa-report`` campaign (:func:`campaign_sweep`) on ``workers`` processes; ``progress`` is
+    called with the episodes of each finished chunk."""
     config = config or EpisodeConfig(duration=10.0)
     if config.duration <= config.judge_window_s:
         raise UserInputError(
             f"--duration: must exceed the judged window of {config.judge_window_s:g} s"
         )
     states = report_grid(points)
-    res = sweep(params, model, controller, states, config=config, progress=progress)
+    res = campaign_sweep(params, controller, points, config, workers=workers, progress=progress)
     summary = {
         **res.summary(),
         "duration_s": config.duration,

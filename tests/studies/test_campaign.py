@@ -13,7 +13,7 @@ import pytest
 
 from butterfly_mj.cli import main
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.studies.campaign import Chunk, _spec_from_text, shipped_spec
+from butterfly_mj.studies.campaign import Chunk, shipped_spec, spec_from_text
 from butterfly_mj.studies.campaign_run import read_dataset, run_campaign, run_chunk
 from butterfly_mj.studies.roa import report_grid
 
@@ -43,7 +43,7 @@ torque_limit = [0.005, 0.05]
 
 @pytest.fixture(scope="module")
 def small():
-    return _spec_from_text(SMALL, "small")
+    return spec_from_text(SMALL, "small")
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_the_spec_is_the_product_of_its_axes_with_one_seed_per_episode(small):
     np.testing.assert_array_equal(small.rows["scale.m"], [0.9, 0.9, 0.9, 1.1, 1.1, 1.1])
     # the random axis' rows repeat under each grid value, drawn from the spec's seed
     np.testing.assert_array_equal(small.rows["orbit_phi"][:3], small.rows["orbit_phi"][3:])
-    again = _spec_from_text(SMALL, "again")
+    again = spec_from_text(SMALL, "again")
     assert all(np.array_equal(small.rows[k], again.rows[k]) for k in small.rows)
     seeds = small.seeds()
     assert len(set(seeds.tolist())) == 6 and np.array_equal(small.seeds([4]), seeds[[4]])
@@ -95,15 +95,31 @@ def test_the_shipped_specs(small):
         ("[results]\n", "unknown tables"),
         ("axes = [1]", "the axes are [[axes]] tables"),
         ("[[axes]]\nkind = 'grid'\n'scale.m' = [-1.0]", None),  # refused when the plant is made
+        ("[[axes]]\nkind = 'grid'\n'impulse.ball' = [1e-4]", "need impulse.time"),
+        ("[[axes]]\nkind = 'grid'\n'impulse.time' = [0.5]", "without impulse.ball"),
+        (
+            "[base]\nduration = 2.0\n[[axes]]\nkind = 'grid'\n'actuation.delay' = [3.0]",
+            r"actuation.delay must lie in \[0, 2\]",
+        ),
+        ("[[axes]]\nkind = 'grid'\n'actuation.quantum' = [-1e-3]", "actuation.quantum"),
+        (
+            "[[axes]]\nkind = 'grid'\n'camera.rate_hz' = [60.0]\n'noise.phi' = [0.01]",
+            "does not take noise.phi",
+        ),
+        ("[[axes]]\nkind = 'grid'\n'camera.dropout' = [0.95]", "dropout"),
+        ("[base]\nsensor = 'lidar'", "'state' or 'camera-model'"),
+        ("[base]\ncamera = {fps = 60}", r"\[base\].camera"),
     ],
 )
 def test_bad_specs_are_refused_naming_the_problem(text, message):
     if message is None:
         with pytest.raises(UserInputError, match="episode 0: the plant is not a robot"):
-            _spec_from_text(text, "bad").plant(0)
+            spec_from_text(text, "bad").plant(0)
         return
-    with pytest.raises(UserInputError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        _spec_from_text(text, "bad")
+    if "\\" not in message:
+        message = message.replace("[", r"\[").replace("]", r"\]")
+    with pytest.raises(UserInputError, match=message):
+        spec_from_text(text, "bad")
 
 
 def test_an_episode_rerun_alone_reproduces_its_row(small, controller):
@@ -196,7 +212,7 @@ kind = "grid"
 orbit_phi = [0.0, 1.5, 3.0]
 """
     )
-    spec = _spec_from_text(text, "analytic")
+    spec = spec_from_text(text, "analytic")
     mujoco_dir, analytic_dir = tmp_path / "m", tmp_path / "a"
     run_campaign(spec, controller, mujoco_dir, workers=1)
     run_campaign(spec, controller, analytic_dir, workers=1, model="analytic")
@@ -208,4 +224,90 @@ orbit_phi = [0.0, 1.5, 3.0]
     )
     assert json.loads(out.read_text())["attracted_agreement"] == 1.0
     with pytest.raises(UserInputError, match="noise and torque-limit axes are MuJoCo's only"):
-        run_campaign(_spec_from_text(SMALL, "noisy"), controller, tmp_path / "x", model="analytic")
+        run_campaign(spec_from_text(SMALL, "noisy"), controller, tmp_path / "x", model="analytic")
+
+
+PUSHED = """
+[campaign]
+name = "pushed"
+seed = 5
+chunk_size = 3
+
+[base]
+vhc = "designed"
+duration = 1.0
+judge_window_s = 0.3
+
+[[axes]]
+kind = "random"
+n = 4
+orbit_phi = [0.0, 6.283185307179586]
+"actuation.delay" = [0.0, 0.004]
+"actuation.quantum" = [0.0, 2e-4]
+"impulse.ball" = [0.0, 5e-5]
+"impulse.ball_angle" = [0.0, 6.283185307179586]
+"impulse.plates" = [0.0, 2e-4]
+"impulse.time" = [0.1, 0.5]
+"""
+
+CAMERA = """
+[campaign]
+name = "camera"
+seed = 7
+chunk_size = 2
+
+[base]
+vhc = "designed"
+duration = 1.5
+judge_window_s = 0.3
+converge_tol = 0.1
+camera = {rate_hz = 100.0, delay_s = 0.005}
+
+[[axes]]
+kind = "grid"
+"camera.noise_rad" = [0.0, 0.002]
+"camera.dropout" = [0.0, 0.5]
+"""
+
+
+def test_actuation_and_impulse_rows_rerun_alone_reproduce(controller):
+    spec = spec_from_text(PUSHED, "pushed")
+    together = run_chunk(spec, spec.chunks()[0], controller)  # episodes 0, 1, 2
+    alone = run_chunk(spec, Chunk(7, np.array([2])), controller)
+    for name, values in alone.items():
+        if name != "chunk":
+            np.testing.assert_array_equal(values, together[name][2:], err_msg=name)
+    assert set(together["verdict"]) <= {"attracted", "not_converged", "slip", "lost_contact"}
+
+
+def test_the_camera_model_episodes_run_one_at_a_time_and_reproduce(controller):
+    """Each episode has its own estimator and camera draws from its seed: alone or with others
+    the same row; a perfect camera at 100 Hz keeps the ball near the orbit."""
+    spec = spec_from_text(CAMERA, "camera")
+    assert spec.sensing == "camera-model" and spec.size == 4
+    first = run_chunk(spec, spec.chunks()[0], controller)  # noise 0, dropout 0 and 0.5
+    alone = run_chunk(spec, Chunk(5, np.array([1])), controller)
+    for name, values in alone.items():
+        if name != "chunk":
+            np.testing.assert_array_equal(values, first[name][1:], err_msg=name)
+    assert first["verdict"][0] == "attracted" and first["Fn_min_N"][0] > 0
+    assert spec.camera_model(3, 1).dropout == 0.5 and spec.camera_model(3, 1).rate_hz == 100.0
+
+
+def test_roa_runs_the_roa_report_campaign_with_the_decisions_of_one_batch(
+    params, controller, mj_model
+):
+    """`butterfly-mj roa`'s path (the roa-report spec in chunks on worker processes) decides
+    every start of a small grid as one in-process batched sweep does."""
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.studies.roa import campaign_sweep, roa_spec, sweep
+
+    config = EpisodeConfig(duration=2.0, judge_window_s=0.5)
+    np.testing.assert_array_equal(roa_spec(3, config).start_states(None, range(135)),
+                                  report_grid(3))  # fmt: skip
+    chunked = campaign_sweep(params, controller, 3, config, workers=2)
+    whole = sweep(params, mj_model, controller, report_grid(3), config=config)
+    np.testing.assert_array_equal(chunked.sweep.verdict, whole.sweep.verdict)
+    np.testing.assert_allclose(chunked.final_transverse_norm, whole.final_transverse_norm,
+                               rtol=1e-9, equal_nan=True)  # fmt: skip
+    assert chunked.sweep.physics_steps == whole.sweep.physics_steps
