@@ -17,7 +17,7 @@ import numpy as np
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.planning.presets import orbit_from_preset
-from butterfly_mj.studies.campaign import _spec_from_text, shipped_spec
+from butterfly_mj.studies.campaign import shipped_spec, spec_from_text
 from butterfly_mj.studies.campaign_run import run_chunk
 from controllers import EPISODE_Q, stabilize
 
@@ -66,7 +66,7 @@ class _Floor:
 
 
 def run() -> tuple[list[tuple[str, str]], dict[str, Any]]:
-    spec, noisy = _spec_from_text(SPEC, "bench"), _spec_from_text(NOISY, "bench-noisy")
+    spec, noisy = spec_from_text(SPEC, "bench"), spec_from_text(NOISY, "bench-noisy")
     params = spec.nominal()
     orbit = orbit_from_preset(params, "designed")
     ctrl = stabilize(orbit, Q=EPISODE_Q).controller

@@ -132,3 +132,14 @@ def test_the_cli_stays_thin():
                     long.append(f"{path.name}:{node.name}")
     assert long == []
     assert lines < 40 * commands
+
+
+def test_every_benchmark_of_make_bench_imports():
+    """`make bench` runs only outside the suites: its modules must at least import against
+    today's package (a renamed function would otherwise break it unseen)."""
+    import importlib
+
+    run_all = importlib.import_module("benchmarks.run_all")
+    assert len(run_all.SECTIONS) >= 7
+    for title, func in run_all.SECTIONS:
+        assert callable(func), title
