@@ -256,24 +256,31 @@ def driven_fast(
 
 
 def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
-    """Steps per second on one thread at the model's dt, rolling on locked plates.
+    """Steps per second on one thread at the model's dt, the ball rocking on locked plates.
 
     ``steps_per_second`` counts mj_step alone (timed around each call, so the contacts stay
     those of the validated model); ``steps_per_second_with_box_update`` includes the tangent-box
-    update that every step of this model needs.
+    update that every step of this model needs; ``contact_fraction`` is the share of steps that
+    ended in contact (from phi = 0.25 rad the ball rocks in contact throughout; from 1 rad, the
+    start once used here, it left the plates after 767 steps and the rate was a falling ball's).
     """
     sim = ButterflyMujoco.from_params(params, plates_locked=True)
-    sim.set_state([0.0, 1.0, 0.0, 0.0])
+    sim.set_state([0.0, 0.25, 0.0, 0.0])
     m, d = sim.model, sim.data
-    in_step = 0.0
+    in_step, in_contact = 0.0, 0
     start = time.perf_counter()
     for _ in range(steps):
         sim.update_contact_geometry()
         t0 = time.perf_counter()
         mujoco.mj_step(m, d)
         in_step += time.perf_counter() - t0
+        in_contact += d.ncon > 0
     total = time.perf_counter() - start
-    return {"steps_per_second": steps / in_step, "steps_per_second_with_box_update": steps / total}
+    return {
+        "steps_per_second": steps / in_step,
+        "steps_per_second_with_box_update": steps / total,
+        "contact_fraction": in_contact / steps,
+    }
 
 
 def default_orbit(params: RobotParams) -> PeriodicOrbit:
@@ -339,6 +346,7 @@ def validate(
         ball_z_max_m=float(max(p.get("ball_z_max_m", 0.0) for p in parts)),
         steps_per_second=rate["steps_per_second"],
         steps_per_second_with_box_update=rate["steps_per_second_with_box_update"],
+        step_rate_contact_fraction=rate["contact_fraction"],
         details=details,
         contact=dataclasses.asdict(ContactSettings()),
         mujoco_version=mujoco.__version__,

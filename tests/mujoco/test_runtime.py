@@ -43,3 +43,10 @@ def test_locked_model_rejects_a_plate_angle(params):
     sim = ButterflyMujoco.from_params(params, plates_locked=True)
     with pytest.raises(ValueError, match="locked"):
         sim.set_state([0.1, 0.0, 0.0, 0.0])
+
+
+def test_the_step_rate_is_measured_in_contact(params):
+    """The bare-step floor of the benchmarks counts a ball in contact on every step."""
+    from butterfly_mj.studies.validate_mujoco import step_rate
+
+    assert step_rate(params, steps=8000)["contact_fraction"] == 1.0
