@@ -11,6 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 CLI = [sys.executable, "-m", "butterfly_mj.cli"]
 
 
@@ -25,6 +27,24 @@ def _timed(args: list[str], env: dict[str, str], cwd: str) -> tuple[float, float
     return wall, cpu
 
 
+def _episode_floor(env: dict[str, str], cwd: str) -> tuple[float, float]:
+    """(imports, physics) seconds no `episode --duration 30` can go below: the interpreter with
+    the libraries a cached episode needs (numpy, MuJoCo, scipy.interpolate), least of 5; and
+    the episode's own physics steps as bare in-contact mj_step on the same closed loop."""
+    from benchmarks.bench_episode import _bare_step_cpu
+    from butterfly_mj.model.params import RobotParams
+    from butterfly_mj.mujoco.runtime import ButterflyMujoco
+    from butterfly_mj.planning.presets import orbit_from_preset
+    from controllers.synthesis import stabilize
+
+    imports = [sys.executable, "-c", "import numpy, mujoco, scipy.interpolate"]
+    start = min(_timed(imports, env, cwd)[1] for _ in range(5))
+    params = RobotParams()
+    ctrl = stabilize(orbit_from_preset(params, "designed"), Q=np.diag([1.0, 1.0, 10.0]))
+    sim = ButterflyMujoco.from_params(params)
+    return start, _bare_step_cpu(sim, ctrl.controller, duration=30.0)
+
+
 def run() -> list[tuple[str, str]]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="butterfly-mj-bench-") as tmp:
@@ -36,6 +56,11 @@ def run() -> list[tuple[str, str]]:
                 [*CLI, "episode", "--duration", "30", "--no-progress", "--json",
                  str(Path(tmp) / "ep.json")],
                 3,
+            ),
+            (
+                "roa (the report's 6655-start grid, 10 s each, 2 worker processes)",
+                [*CLI, "roa", "--no-progress", "--workers", "2"],
+                1,
             ),
             (
                 "demo (20 s episode, 600-frame video)",
@@ -54,4 +79,12 @@ def run() -> list[tuple[str, str]]:
                     f" warm {warm[0]:.2f} s wall ({warm[1]:.2f} s CPU)",
                 )
             )
+            if name.startswith("episode"):
+                imports, physics = _episode_floor(env, tmp)
+                rows.append((
+                    "floor of episode --duration 30: interpreter + numpy, MuJoCo,"
+                    " scipy.interpolate; its 120 000 physics steps as bare in-contact mj_step",
+                    f"{imports:.2f} s + {physics:.2f} s CPU = {imports + physics:.2f} s; the"
+                    f" warm command is {warm[1] / (imports + physics):.2f}x it",
+                ))  # fmt: skip
     return rows

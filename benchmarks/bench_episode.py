@@ -38,13 +38,13 @@ def _episode_cpu(sim: ButterflyMujoco, ctrl, use_native: bool) -> float:
     return time.process_time() - start
 
 
-def _bare_step_cpu(sim: ButterflyMujoco, ctrl) -> float:
+def _bare_step_cpu(sim: ButterflyMujoco, ctrl, duration: float = DURATION) -> float:
     """Seconds in mj_step alone over the episode's steps, on the same closed loop."""
     per_control = control_substeps(sim.model.opt.timestep, 1000.0)
     sim.set_state(np.zeros(4))
     m, d = sim.model, sim.data
     inside = 0.0
-    for _ in range(int(round(DURATION * 1000.0))):
+    for _ in range(int(round(duration * 1000.0))):
         sim.data.ctrl[sim.actuator] = ctrl(sim.get_state())
         for sub in range(per_control):
             sim.update_contact_geometry(impedance=sub == 0)
