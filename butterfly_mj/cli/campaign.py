@@ -14,10 +14,11 @@ __all__ = ["register"]
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a campaign spec into a dataset folder (resumable).
 
-    SPEC is a TOML file or a shipped spec (roa-report, robustness): a base scenario and axes
-    over start states, plant mismatch, state noise and torque limits. The chunks run on local
-    processes (--workers) or a Dask scheduler; each finished chunk is a Parquet file in --out, and
-    --resume skips those already there."""
+    SPEC is a TOML file or a shipped spec (quick, roa-report, robustness, disturbances, camera):
+    a base scenario and axes over start states, plant mismatch, state noise or the camera model,
+    torque limit, delay and resolution, and blows to the ball and the plates. The chunks run on
+    local processes (--workers) or a Dask scheduler; each finished chunk is a Parquet file in
+    --out, and --resume skips those already there."""
     from tqdm import tqdm
 
     from butterfly_mj.io import Report
@@ -71,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     group = sub.add_parser("campaign", help="sweeps at scale: run, report and compare campaigns")
     campaign = group.add_subparsers(dest="campaign_command", required=True, metavar="SUBCOMMAND")
     p = command(campaign, "run", cmd_run, robot=False)  # the spec names the robot
-    p.add_argument("spec", metavar="SPEC", help="a spec file, or roa-report / robustness")
+    p.add_argument("spec", metavar="SPEC", help="a spec file or a shipped spec's name")
     p.add_argument("--out", metavar="DIR", type=Path, help="dataset (renders/campaigns/NAME)")
     p.add_argument("--engine", choices=("local", "dask"), default="local", help="where chunks run")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: a local one)")

@@ -84,7 +84,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-#: The specs shipped with the package (``roa-report``, ``robustness``).
+#: The specs shipped with the package (``quick``, ``roa-report``, ``robustness``, ``disturbances``,
+#: ``camera``).
 SPECS_DIR = Path(__file__).resolve().parent / "campaigns"
 START_COLUMNS = ("theta0", "phi0", "dtheta0", "dphi0")
 NOISE_COLUMNS = ("noise.theta", "noise.phi", "noise.dtheta", "noise.dphi")
@@ -349,7 +350,7 @@ def _check_columns(spec: CampaignSpec, where: str) -> None:
 
 
 def load_spec(path: str | Path) -> CampaignSpec:
-    """Read a spec file, or a shipped spec by name (``roa-report``, ``robustness``)."""
+    """Read a spec file, or a shipped spec by name (:data:`SPECS_DIR`)."""
     path = Path(path)
     if not path.exists() and (SPECS_DIR / f"{path}.toml").exists():
         path = SPECS_DIR / f"{path}.toml"

@@ -80,6 +80,12 @@ def test_the_shipped_specs(small):
     np.testing.assert_array_equal(states, report_grid(11))  # the `roa` command's grid, in order
     robustness = shipped_spec("robustness")
     assert robustness.size >= 20_000 and len({c.number for c in robustness.chunks()}) >= 25
+    disturbances, camera = shipped_spec("disturbances"), shipped_spec("camera")
+    assert {"actuation.delay", "actuation.quantum", "impulse.ball", "impulse.plates"} <= set(
+        disturbances.rows
+    )
+    assert disturbances.sensing == "state" and camera.sensing == "camera-model"
+    assert camera.camera_model(0, 0).rate_hz == 30.0 and camera.config().duration >= 10
 
 
 @pytest.mark.parametrize(
