@@ -12,6 +12,12 @@ Per episode it records the verdict and metrics: the largest transverse norm over
 window, the time after which the transverse norm stayed below the tolerance, the smallest normal
 force (from the ball's acceleration: m (a - g) is the summed contact force, at the first physics
 step of each control period as a single episode reads it), the largest slip speed and torque.
+
+A :class:`Perturbation` departs per episode from the nominal loop: noise on the state the
+controller reads, the motor's torque limit, delay (whole control periods) and resolution, and
+blows to the ball and the plates (each a force over one physics step, so the soft contact
+reacts within the step as to a blow; during it the in-plane normal force can read negative:
+the wedged ball's out-of-plane friction holds it).
 """
 
 from __future__ import annotations
