@@ -59,11 +59,17 @@ class PeriodicTable:
         in Horner form (scipy's ``PPoly.__call__`` costs about 0.1 ms a call in argument
         handling, which a sweep of a few live episodes pays twice per control period)."""
         x = np.asarray(x, dtype=float)
-        r = np.mod(x.reshape(-1) - self.x0, self.period)
+        with np.errstate(invalid="ignore"):  # inf: NaN below, without a warning
+            r = np.mod(x.reshape(-1) - self.x0, self.period)
+        finite = np.isfinite(r)
+        if not finite.all():  # NaN rows (a diverged state) stay NaN, as scipy's do
+            r = np.where(finite, r, 0.0)
         i = np.minimum((r / self._h).astype(np.intp), self._n - 1)
         t = (r - i * self._h)[:, None]
         c = self._coef[i]  # (m, k, 4): the t^3, t^2, t, 1 coefficients
         out = ((c[..., 0] * t + c[..., 1]) * t + c[..., 2]) * t + c[..., 3]
+        if not finite.all():
+            out[~finite] = np.nan
         return out.reshape(x.shape + (c.shape[1],))
 
     def row(self, x: float) -> list[float]:

@@ -26,3 +26,6 @@ def test_the_array_path_is_scipys_spline_for_any_shape():
     assert got.shape == (3, 7, 2)
     np.testing.assert_allclose(got, table.spline(np.mod(q + 0.2, 1.5)), rtol=0, atol=1e-14)
     assert table(np.array(0.4)).shape == (2,)
+    with_nan = table(np.array([0.4, np.nan, np.inf]))  # a diverged state: NaN, as scipy gives
+    assert np.isfinite(with_nan[0]).all() and np.isnan(with_nan[1:]).all()
+    np.testing.assert_array_equal(np.isnan(table.spline([0.6, np.nan])), np.isnan(with_nan[:2]))
