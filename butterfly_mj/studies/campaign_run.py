@@ -27,7 +27,14 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import atomic_path
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
-from butterfly_mj.studies.campaign import NOISE_COLUMNS, CampaignSpec, Chunk
+from butterfly_mj.studies.campaign import (
+    ACTUATION_COLUMNS,
+    CAMERA_COLUMNS,
+    IMPULSE_COLUMNS,
+    NOISE_COLUMNS,
+    CampaignSpec,
+    Chunk,
+)
 
 __all__ = [
     "ENGINES",
@@ -40,6 +47,8 @@ __all__ = [
 ]
 
 ENGINES = ("local", "dask")
+_MUJOCO_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS, *CAMERA_COLUMNS,
+                "torque_limit")  # fmt: skip
 MODELS = ("mujoco", "analytic")
 MANIFEST = "_manifest.json"  # a leading _: Parquet readers skip it
 #: Per-episode result columns, after the episode number, its chunk, its seed and the axes.
@@ -153,9 +162,7 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
     from butterfly_mj.model.dynamics import GeneralizedModel
     from butterfly_mj.model.sampled_sim import simulate_sampled
 
-    if any(n in spec.rows for n in (*NOISE_COLUMNS, "torque_limit")):
-        raise UserInputError("--model analytic: the spec's noise and torque-limit axes are"
-                             " MuJoCo's only")  # fmt: skip
+    _check_analytic(spec)
     config = spec.config()
     period = 1.0 / config.control_rate
     run = simulate_sampled(GeneralizedModel(plant), controller, states, config.duration,
@@ -179,6 +186,16 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
         "end_time_s": run.end_time_s.astype(float),
     })  # fmt: skip
     return columns
+
+
+def _check_analytic(spec: CampaignSpec) -> None:
+    """Refuse, naming them, the columns the analytic loop does not model."""
+    mujoco_only = sorted(n for n in spec.rows if n in _MUJOCO_ONLY)
+    if spec.sensing != "state":
+        mujoco_only.append("the camera model")
+    if mujoco_only:
+        raise UserInputError(f"--model analytic: the spec's {', '.join(mujoco_only)} are"
+                             " MuJoCo's only")  # fmt: skip
 
 
 def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
@@ -292,6 +309,8 @@ def run_campaign(
     chunks = spec.chunks()
     if model not in MODELS:
         raise UserInputError(f"--model: one of {', '.join(MODELS)}, got {model!r}")
+    if model == "analytic":
+        _check_analytic(spec)  # before any work or folder
     done = _prepare(out, spec, chunks, resume, model)
     tasks = [(spec, c, controller, model) for c in chunks if c.number not in done]
     workers = workers or os.cpu_count() or 1

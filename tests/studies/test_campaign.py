@@ -229,8 +229,12 @@ orbit_phi = [0.0, 1.5, 3.0]
         main(["campaign", "compare", str(mujoco_dir), str(analytic_dir), "--json", str(out)]) == 0
     )
     assert json.loads(out.read_text())["attracted_agreement"] == 1.0
-    with pytest.raises(UserInputError, match="noise and torque-limit axes are MuJoCo's only"):
+    with pytest.raises(UserInputError, match="noise.phi, torque_limit are MuJoCo's only"):
         run_campaign(spec_from_text(SMALL, "noisy"), controller, tmp_path / "x", model="analytic")
+    for text, named in ((PUSHED, "actuation.delay"), (CAMERA, "the camera model")):
+        with pytest.raises(UserInputError, match=named):
+            run_campaign(spec_from_text(text, "t"), controller, tmp_path / "y", model="analytic")
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()  # refused first
 
 
 PUSHED = """
