@@ -23,3 +23,30 @@ def test_batched_episodes_equal_single_episodes(params, designed, controller, mj
     for i, x0 in enumerate(starts):
         log = run_episode(sim, controller, x0, EpisodeConfig(duration=0.301))
         np.testing.assert_allclose(final[i], log.state[-1], atol=1e-9)
+
+
+def test_the_native_batch_poses_equal_the_numpy_poses(params, mj_model):
+    """The batch's box poses in C (the single simulation's C code) and in numpy agree to
+    rounding over 200 steps of many states, with a live subset changing between steps."""
+    import pytest
+
+    from butterfly_mj.mujoco import native
+
+    if not native.available():
+        pytest.skip("the native extension is not built")
+    rng = np.random.default_rng(0)
+    states = np.column_stack([rng.uniform(-3, 3, 40), rng.uniform(-3, 3, 40),
+                              rng.uniform(-5, 5, 40), rng.uniform(-5, 5, 40)])  # fmt: skip
+    fast, plain = BatchRunner(params, mj_model, 40, 1), BatchRunner(params, mj_model, 40, 1,
+                                                                   native=False)  # fmt: skip
+    assert fast._native and not plain._native
+    for runner in (fast, plain):
+        runner.set_states(states)
+    for k in range(200):
+        ids = np.arange(0, 40, 1 + k % 3)
+        for runner in (fast, plain):
+            runner.update_contact_geometry(ids, impedance=k % 4 == 0)
+            runner.advance(np.full(ids.size, 1e-3), ids)
+    for name in ("body_pos", "body_quat", "pair_solimp", "qpos", "qvel"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(plain, name), rtol=0, atol=1e-12,
+                                   err_msg=name)  # fmt: skip
