@@ -132,7 +132,8 @@ def cmd_roa(args: argparse.Namespace) -> int:
 
     params, config, orbit, ctrl = _setup(args)
     model = load_model(params)
-    with _bar(args, 5 * args.points**3, "roa", unit="episode") as bar:
+    steps = 5 * args.points**3 * config.duration / model.opt.timestep
+    with _bar(args, steps, "roa", unit="ep-step") as bar:
         report = roa_report(params, model, ctrl, orbit, points=args.points, config=config,
                             progress=bar.update, workers=args.workers)  # fmt: skip
     return deliver(args, report)

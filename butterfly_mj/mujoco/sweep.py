@@ -266,7 +266,7 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     kicks = None
     if perturbation.impulse_time is not None:
         kicks = _Kicks(perturbation, runner, dt * per_control)
-    steps_done = 0
+    steps_done = reported = 0
     # The structure of run_episode: per control period, read, control, pose (with the
     # impedance), then the period's physics steps; the end rule once per period.
     for k in range(n_ctrl):
@@ -340,6 +340,9 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             alive = alive[~ended]
         if progress is not None and k % 100 == 99:
             progress(100 * per_control * n)
+            reported += 100
+    if progress is not None and reported < n_ctrl:  # the nominal rest: ended episodes are done
+        progress((n_ctrl - reported) * per_control * n)
     verdict = np.array(
         [
             REASONS[r] if r else ("attracted" if w <= rule.converge_tol else "not_converged")

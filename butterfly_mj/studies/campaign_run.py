@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -57,11 +58,13 @@ METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N",
 
 
 def run_chunk(
-    spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco", plant=None
-) -> dict[str, np.ndarray]:
+    spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco", plant=None,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, np.ndarray]:  # fmt: skip
     """The result columns of one chunk (pure: the same inputs give the same columns anywhere);
     ``model="analytic"``: :func:`_analytic_columns` instead of MuJoCo. ``plant``: the
-    simulated robot, when not the spec's (a caller's own parameters, as ``roa --param``)."""
+    simulated robot, when not the spec's (a caller's own parameters, as ``roa --param``).
+    ``progress``: called with episode-steps as a batched chunk runs."""
     index = chunk.index
     plant = plant or spec.plant(int(index[0]))
     states = spec.start_states(controller.orbit, index)
@@ -73,7 +76,7 @@ def run_chunk(
         columns.update(_camera_columns(spec, chunk, controller, plant, states, seeds))
         return columns
     result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
-                       batch_size=index.size, nthread=1,
+                       batch_size=index.size, nthread=1, progress=progress,
                        perturbation=perturbation(spec, index, seeds))  # fmt: skip
     sweep = result.columns()
     columns.update({name: np.asarray(sweep[name]) for name in METRICS})
@@ -198,9 +201,19 @@ def _check_analytic(spec: CampaignSpec) -> None:
                              " MuJoCo's only")  # fmt: skip
 
 
+#: Where a process's chunks report their episode-steps as they go (None: nowhere): the
+#: parent's callback in-process, a queue's ``put`` in a worker of :func:`_results`.
+_STEPS: Callable[[int], None] | None = None
+
+
+def _report_to(queue) -> None:  # a worker's initializer
+    global _STEPS
+    _STEPS = queue.put
+
+
 def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
     spec, chunk, controller, model, *plant = args
-    return chunk.number, run_chunk(spec, chunk, controller, model, *plant)
+    return chunk.number, run_chunk(spec, chunk, controller, model, *plant, progress=_STEPS)
 
 
 def _chunk_path(out: Path, number: int) -> Path:
@@ -246,17 +259,34 @@ def _write_chunk(out: Path, number: int, columns: dict[str, np.ndarray]) -> None
         pq.write_table(table, tmp)
 
 
-def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | None) -> Iterator:
-    """(chunk number, columns) as the chunks finish."""
+def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | None,
+             steps: Callable[[int], None] | None = None) -> Iterator:  # fmt: skip
+    """(chunk number, columns) as the chunks finish; ``steps`` (local engine) gets the
+    episode-steps of batched chunks while they run."""
+    global _STEPS
     if engine == "local" and (workers == 1 or len(tasks) == 1):
-        yield from map(_task, tasks)
+        _STEPS = steps
+        try:
+            yield from map(_task, tasks)
+        finally:
+            _STEPS = None
     elif engine == "local":
         # spawn: MuJoCo's thread pools do not survive a fork
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        context = multiprocessing.get_context("spawn")
+        queue = context.SimpleQueue() if steps is not None else None
+        drain = None
+        if queue is not None:  # the workers' reports, passed on in this process
+            drain = threading.Thread(target=_drain, args=(queue, steps), daemon=True)
+            drain.start()
+        init = dict(initializer=_report_to, initargs=(queue,)) if queue is not None else {}
+        with context.Pool(workers, **init) as pool:
             try:
                 yield from pool.imap_unordered(_task, tasks)
             finally:
                 pool.terminate()  # an interrupted run loses only the chunks in flight
+                if queue is not None:
+                    queue.put(None)
+                    drain.join(timeout=5)
     else:
         try:
             from distributed import Client, as_completed
@@ -269,6 +299,11 @@ def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | Non
                     yield future.result()
             finally:
                 client.cancel(futures)
+
+
+def _drain(queue, steps: Callable[[int], None]) -> None:
+    while (n := queue.get()) is not None:
+        steps(n)
 
 
 def run_campaign(
@@ -332,13 +367,13 @@ def run_in_memory(
 ) -> dict[str, np.ndarray]:
     """The columns of every chunk of ``spec`` (MuJoCo, local engine) on ``plant`` (default
     the spec's), sorted by episode, with no dataset written: what a short campaign such as
-    ``butterfly-mj roa`` returns; ``progress`` gets the episodes of each finished chunk."""
+    ``butterfly-mj roa`` returns; ``progress`` gets the nominal episode-steps done (the
+    episodes' simulated time over the time step) while the chunks run."""
     tasks = [(spec, c, controller, "mujoco", plant) for c in spec.chunks()]
     parts = []
-    for _, columns in _results("local", tasks, workers or os.cpu_count() or 1, None):
+    workers = workers or os.cpu_count() or 1
+    for _, columns in _results("local", tasks, workers, None, steps=progress):
         parts.append(columns)
-        if progress is not None:
-            progress(len(columns["episode"]))
     joined = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
     order = np.argsort(joined["episode"], kind="stable")
     return {k: v[order] for k, v in joined.items()}

@@ -191,7 +191,7 @@ def roa_report(
 ) -> Report:
     """The ``butterfly-mj roa`` report on the report's grid with ``points`` per range: the
     ``roa-report`` campaign (:func:`campaign_sweep`) on ``workers`` processes; ``progress`` is
-    called with the episodes of each finished chunk."""
+    called with nominal episode-steps as they are done."""
     config = config or EpisodeConfig(duration=10.0)
     if config.duration <= config.judge_window_s:
         raise UserInputError(

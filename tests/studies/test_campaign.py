@@ -315,8 +315,11 @@ def test_roa_runs_the_roa_report_campaign_with_the_decisions_of_one_batch(
     config = EpisodeConfig(duration=2.0, judge_window_s=0.5)
     np.testing.assert_array_equal(roa_spec(3, config).start_states(None, range(135)),
                                   report_grid(3))  # fmt: skip
-    chunked = campaign_sweep(params, controller, 3, config, workers=2)
+    reported: list[int] = []
+    chunked = campaign_sweep(params, controller, 3, config, workers=2, progress=reported.append)
     whole = sweep(params, mj_model, controller, report_grid(3), config=config)
+    # the workers' progress reaches the parent and sums to the nominal episode-steps
+    assert len(reported) > 2 and sum(reported) == 135 * round(2.0 / mj_model.opt.timestep)
     np.testing.assert_array_equal(chunked.sweep.verdict, whole.sweep.verdict)
     np.testing.assert_allclose(chunked.final_transverse_norm, whole.final_transverse_norm,
                                rtol=1e-9, equal_nan=True)  # fmt: skip
