@@ -282,11 +282,13 @@ def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | Non
         with context.Pool(workers, **init) as pool:
             try:
                 yield from pool.imap_unordered(_task, tasks)
-            finally:
-                pool.terminate()  # an interrupted run loses only the chunks in flight
-                if queue is not None:
+                if queue is not None:  # every report is in: the workers are idle
                     queue.put(None)
-                    drain.join(timeout=5)
+                    drain.join()
+            finally:
+                # An interrupted run loses only the chunks in flight. (Its drain thread, a
+                # daemon, stays blocked: a killed worker may hold the queue's lock.)
+                pool.terminate()
     else:
         try:
             from distributed import Client, as_completed
