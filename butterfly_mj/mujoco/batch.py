@@ -105,7 +105,8 @@ class BatchRunner:
         if self._impedance_rule is not None:
             self.pair_solimp = self.batch.expand("pair_solimp")
         # The poses in C when the extension is built (BUTTERFLY_MJ_NATIVE=0: numpy).
-        self._native = native and batch_poses(one, {
+        self._all = np.arange(nsim, dtype=np.int64)  # ids[...] checks and wraps like numpy
+        self._native = None if not native else batch_poses(one, {
             "qpos": self.qpos, "qvel": self.qvel, "body_pos": self.body_pos,
             "body_quat": self.body_quat, "pair_solimp": self.pair_solimp,
             "vartheta": self._vartheta, "tx": self._tangent[0], "ty": self._tangent[1],
@@ -180,9 +181,8 @@ class BatchRunner:
     def update_contact_geometry(self, ids: ArrayLike | None = None, impedance: bool = True) -> None:
         """Pose the tangent boxes of the simulations ``ids`` for their current state and, with
         ``impedance``, set their contact impedance (:func:`contact.impedance`)."""
-        if self._native:
-            ids = np.arange(self.nsim) if ids is None else ids
-            self._native.pose(ids, impedance)
+        if self._native is not None:
+            self._native.pose(self._all if ids is None else self._all[ids], impedance)
             return
         sel = self._ids(ids)
         th, dth, cx, cy, vx, vy = self._plate_frame(sel)

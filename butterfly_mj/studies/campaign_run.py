@@ -124,18 +124,15 @@ def _camera_columns(spec, chunk, controller, plant, states, seeds) -> dict[str, 
         camera = spec.camera_model(i, seed)
         wrapped, _ = sensing_controller(nominal, sim, controller, sensor, camera, config)
         log = run_episode(sim, wrapped, x0, config)
-        rule = log.termination
-        worst = log.transverse_norm_over(rule.judge_window_s)
-        verdict = rule.verdict(log.terminated_reason, worst)
-        norm = np.linalg.norm(log.x_perp, axis=1)
-        bad = np.flatnonzero(norm > rule.converge_tol)
+        rule, summary = log.termination, log.summary()  # the episode's verdict and F_n min
+        verdict, fn_min = summary["verdict"], summary["Fn_min_N"]
+        bad = np.flatnonzero(np.linalg.norm(log.x_perp, axis=1) > rule.converge_tol)
         settled = log.t >= rule.settle_s
         last_bad = log.t[bad[-1]] if bad.size else 0.0
         finished = log.terminated_reason is None
-        fn = log.Fn.sum(axis=1)[settled]
-        values = (verdict, worst if finished else np.nan,
+        values = (verdict, log.transverse_norm_over(rule.judge_window_s) if finished else np.nan,
                   last_bad + 1.0 / config.control_rate if verdict == "attracted" else np.nan,
-                  float(fn.min()) if fn.size else np.nan,
+                  np.nan if fn_min is None else fn_min,
                   float(log.slip[settled].max()) if settled.any() else 0.0,
                   float(np.abs(log.torque[settled]).max()) if settled.any() else 0.0,
                   log.duration_s)  # fmt: skip

@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
-from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import SweepResult, run_sweep
 from butterfly_mj.studies.campaign import CampaignSpec, spec_from_text
 from butterfly_mj.studies.campaign_run import run_in_memory
@@ -131,6 +130,7 @@ def roa_spec(points: int, config: EpisodeConfig, chunks: int = 1) -> CampaignSpe
 
 def campaign_sweep(
     params,
+    model,
     controller,
     points: int,
     config: EpisodeConfig,
@@ -139,15 +139,15 @@ def campaign_sweep(
     progress: Callable[[int], None] | None = None,
 ) -> ROAResult:
     """The report's grid (``points`` per range) as the ``roa-report`` campaign on the robot
-    ``params``, local engine: one chunk per worker process (``workers``, default the CPU
-    count), each one batched sweep of its starts on one MuJoCo thread (few, large batches: the
-    Python work of a batched step is shared by more episodes), gathered in memory. The same
-    decisions as :func:`sweep` of the grid."""
+    ``params`` (``model``: its compiled MuJoCo model, for the time step), local engine: one
+    chunk per worker process (``workers``, default the CPU count), each one batched sweep of its
+    starts on one MuJoCo thread (few, large batches: the Python work of a batched step is shared
+    by more episodes), gathered in memory. The same decisions as :func:`sweep` of the grid."""
     workers = workers or os.cpu_count() or 1
     spec = roa_spec(points, config, chunks=workers)
     columns = run_in_memory(spec, controller, plant=params, workers=workers, progress=progress)
     states = np.column_stack([columns[f"start_{k}"] for k in ("theta", "phi", "dtheta", "dphi")])
-    dt = float(load_model(params).opt.timestep)
+    dt = float(model.opt.timestep)
     fields = {f.name for f in dataclasses.fields(SweepResult)} - {"states", "physics_steps"}
     return ROAResult(SweepResult(
         states=states, physics_steps=int(round(np.sum(columns["end_time_s"]) / dt)),
@@ -198,7 +198,9 @@ def roa_report(
             f"--duration: must exceed the judged window of {config.judge_window_s:g} s"
         )
     states = report_grid(points)
-    res = campaign_sweep(params, controller, points, config, workers=workers, progress=progress)
+    res = campaign_sweep(
+        params, model, controller, points, config, workers=workers, progress=progress
+    )
     summary = {
         **res.summary(),
         "duration_s": config.duration,

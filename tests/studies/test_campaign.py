@@ -316,7 +316,8 @@ def test_roa_runs_the_roa_report_campaign_with_the_decisions_of_one_batch(
     np.testing.assert_array_equal(roa_spec(3, config).start_states(None, range(135)),
                                   report_grid(3))  # fmt: skip
     reported: list[int] = []
-    chunked = campaign_sweep(params, controller, 3, config, workers=2, progress=reported.append)
+    chunked = campaign_sweep(params, mj_model, controller, 3, config, workers=2,
+                             progress=reported.append)  # fmt: skip
     whole = sweep(params, mj_model, controller, report_grid(3), config=config)
     # the workers' progress reaches the parent and sums to the nominal episode-steps
     assert len(reported) > 2 and sum(reported) == 135 * round(2.0 / mj_model.opt.timestep)
