@@ -18,11 +18,23 @@ submodule does not import them all.
 """
 
 import os as _os
+import sys as _sys
 
 # Headless rendering: MuJoCo picks its GL backend when it is first imported, so choose EGL (Mesa
 # renders on the CPU) before any submodule imports mujoco, unless the user chose or has a display.
-if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+# Imported by mujoco's own plugin loading (mujoco is then in sys.modules) it leaves the choice be.
+if (
+    "MUJOCO_GL" not in _os.environ
+    and not _os.environ.get("DISPLAY")
+    and "mujoco" not in _sys.modules
+):
     _os.environ["MUJOCO_GL"] = "egl"
+
+# The rim contact in MuJoCo's narrow phase (butterfly_mj.mujoco.rim_contact): installed on import,
+# so that every MuJoCo tool in this process rolls the ball on the packaged model.
+from butterfly_mj.mujoco import rim_contact as _rim_contact  # noqa: E402
+
+_rim_contact.install()
 
 __version__ = "0.2.0"
 

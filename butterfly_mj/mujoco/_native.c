@@ -1,26 +1,40 @@
-/* The physics steps of one control period, in C: an optional fast path of run_episode.
+/* The rim contact in C: MuJoCo's sphere-box narrow phase for the plates' rim edges, and the
+   physics steps of one control period (an optional fast path of run_episode).
 
-   Why by hand: a single simulation re-poses its two tangent contact boxes before every physics
-   step (butterfly_mj/mujoco/contact.py), and in Python that costs twice what mj_step itself
-   does. No library does this update. The functions below repeat contact.py and rim.py operation
-   for operation (same order, no fused multiply-add, the same libm functions Python's math module
-   calls), so that the native and the Python paths give bit-identical episodes; a test checks it.
-   Python calls them through ctypes with the model's and data's addresses and MuJoCo's own
-   mj_step (no linking against libmujoco: the function pointer comes from the loaded library).
+   Why by hand: no library computes the contact of a ball with the edge of a smooth figure-eight
+   plate. MuJoCo collides meshes by their convex hulls (the concave waists fill) and polygons
+   leave seams; its narrow phase is a replaceable table (mjCOLLISIONFUNC, API reference "Global
+   variables"), so butterfly_rim_collide() below takes the ball-box pairs whose box the model
+   marks as a rim edge and returns the exact contact with the smooth rim; every other pair goes to
+   MuJoCo's own function. Everything MuJoCo steps (mj_step with nstep, rollout, the viewer) then
+   rolls the ball.
+
+   The step loop repeats contact.py and rim.py operation for operation (same order, no fused
+   multiply-add, the same libm functions Python's math module calls), so that the native and the
+   Python paths give bit-identical episodes; a test checks it. Python calls these functions
+   through ctypes with the model's and data's addresses and MuJoCo's own mj_step (no linking
+   against libmujoco: function pointers and the table's address come from the loaded library).
 */
 #include <math.h>
+#include <string.h>
 #include <Python.h>
 #include <mujoco/mujoco.h>
 
 #define MAX_TERMS 64
 
+/* The narrow phase's signature changed to mjPreContact in MuJoCo 4.2. */
+#if mjVERSION_HEADER >= 4002000
+#define BUTTERFLY_RIM_COLLISION 1
+#else
+#define BUTTERFLY_RIM_COLLISION 0
+#endif
+
 typedef void (*mj_step_fn)(const mjModel *, mjData *);
 
 typedef struct {
-  /* the rim: delta(v) = c0 + sum a_i cos(k_i v) + b_i sin(k_i v), nonzero terms, k ascending */
+  /* the rim: delta(v) = c0 + sum_k a[k-1] cos(k v) + b[k-1] sin(k v), k = 1..nterms */
   double c0;
   int nterms;
-  int k[MAX_TERMS];
   double a[MAX_TERMS];
   double b[MAX_TERMS];
   /* the model */
@@ -28,6 +42,7 @@ typedef struct {
   int ball_qpos, ball_dof;
   int box_body[2];
   int nbox;
+  int iterations; /* Newton iterations of a pose (contact.tangent_pose) */
   int npair;
   double depth;  /* box half-depth [m] */
   double radius; /* rolling radius [m] */
@@ -43,21 +58,25 @@ typedef struct {
   int without;                          /* physics steps without a contact, in a row */
 } butterfly_state;
 
-/* rim.RimSeries._sums with order 1 and rim.RimSeries.frame */
-static void rim_frame(const butterfly_setup *s, double v, double out[6]) {
+/* rim.RimSeries._sums with order 1 and rim.RimSeries.frame, for dense coefficients a, b of
+   cos(k v), sin(k v), k = 1..n; the terms with a = b = 0 are skipped, as RimSeries._terms does.
+   out: r, r', r'' (x, y each). */
+static void rim_frame_of(double c0, int n, const double *a, const double *b, double v,
+                         double out[6]) {
   double s1 = sin(v), c1 = cos(v);
-  double d0 = s->c0 + 0.0 * v, d1 = 0.0 * v, d2 = 0.0 * v;
+  double d0 = c0 + 0.0 * v, d1 = 0.0 * v, d2 = 0.0 * v;
   double ck = c1, sk = s1;
   int k = 1;
-  for (int i = 0; i < s->nterms; i++) {
-    int kk = s->k[i];
+  for (int i = 0; i < n; i++) {
+    int kk = i + 1;
+    if (a[i] == 0.0 && b[i] == 0.0) continue;
     while (k < kk) {
       double c_next = ck * c1 - sk * s1, s_next = sk * c1 + ck * s1;
       ck = c_next;
       sk = s_next;
       k += 1;
     }
-    double even = s->a[i] * ck + s->b[i] * sk, odd = s->b[i] * ck - s->a[i] * sk;
+    double even = a[i] * ck + b[i] * sk, odd = b[i] * ck - a[i] * sk;
     d0 = d0 + even;
     d1 = d1 + (double)kk * odd;
     d2 = d2 - (double)(kk * kk) * even;
@@ -69,6 +88,10 @@ static void rim_frame(const butterfly_setup *s, double v, double out[6]) {
   out[3] = d1 * c1 - d0 * s1;
   out[4] = f * s1 + g * c1;
   out[5] = f * c1 - g * s1;
+}
+
+static void rim_frame(const butterfly_setup *s, double v, double out[6]) {
+  rim_frame_of(s->c0, s->nterms, s->a, s->b, v, out);
 }
 
 static double py_max(double x, double lo) { return lo > x ? lo : x; } /* Python's max(x, lo) */
@@ -98,18 +121,21 @@ static void plate_state(const butterfly_setup *s, const mjData *d, double st[6])
   plate_state_of(s, d->qpos, d->qvel, st);
 }
 
-/* contact.tangent_pose (one iteration), runtime._pose_boxes and contact.impedance, into the
+/* contact.tangent_pose (s->iterations), runtime._pose_boxes and contact.impedance, into the
    body_pos (nbody x 3), body_quat (nbody x 4) and pair_solimp (npair x mjNIMP) of a model */
 static void pose_into(const butterfly_setup *s, butterfly_state *w, const double st[6],
                       int impedance, double *body_pos, double *body_quat, double *pair_solimp) {
   double th = st[0], dth = st[1], cx = st[2], cy = st[3], vx = st[4], vy = st[5];
   double r[6];
-  double v = w->vartheta;
-  rim_frame(s, v, r);
-  double rx = r[0], ry = r[1], r1x = r[2], r1y = r[3], r2x = r[4], r2y = r[5];
-  double ex = rx - cx, ey = ry - cy;
-  double dv = -(ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y);
-  v = v + dv;
+  double v = w->vartheta, dv = 0.0;
+  double rx = 0.0, ry = 0.0, r1x = 0.0, r1y = 0.0, r2x = 0.0, r2y = 0.0;
+  for (int it = 0; it < s->iterations; it++) {
+    rim_frame(s, v, r);
+    rx = r[0], ry = r[1], r1x = r[2], r1y = r[3], r2x = r[4], r2y = r[5];
+    double ex = rx - cx, ey = ry - cy;
+    dv = -(ex * r1x + ey * r1y) / (r1x * r1x + r1y * r1y + ex * r2x + ey * r2y);
+    v = v + dv;
+  }
   rx = rx + dv * (r1x + 0.5 * dv * r2x);
   ry = ry + dv * (r1y + 0.5 * dv * r2y);
   r1x = r1x + dv * r2x;
@@ -167,8 +193,8 @@ void butterfly_pose_batch(const butterfly_setup *s, const butterfly_batch *b, co
     long i = ids[j];
     plate_state_of(s, b->qpos + i * b->qpos_stride, b->qvel + i * b->qvel_stride, st);
     w.vartheta = b->vartheta[i];
-    pose_into(s, &w, st, impedance, b->body_pos + i * b->body_pos_stride,
-              b->body_quat + i * b->body_quat_stride,
+    pose_into(s, &w, st, impedance, b->body_pos ? b->body_pos + i * b->body_pos_stride : NULL,
+              b->body_quat ? b->body_quat + i * b->body_quat_stride : NULL,
               b->pair_solimp ? b->pair_solimp + i * b->pair_solimp_stride : NULL);
     b->vartheta[i] = w.vartheta;
     b->tx[i] = w.tx;
@@ -234,7 +260,7 @@ double butterfly_begin(const butterfly_setup *s, mjModel *m, const mjData *d,
 }
 
 /* The physics steps of the period: mj_step (the forces it solved into force_out when given),
-   then nsub - 1 more steps each after re-posing the boxes. Counts the steps without contact
+   then nsub - 1 more steps, each after re-posing the boxes (tangent boxes only). Counts the steps without contact
    (not before settle_steps) in a row; returns the longest such run; *drops grows by the steps
    that ended without a contact. */
 int butterfly_steps(const butterfly_setup *s, mjModel *m, mjData *d, butterfly_state *w,
@@ -243,7 +269,7 @@ int butterfly_steps(const butterfly_setup *s, mjModel *m, mjData *d, butterfly_s
   double st[6];
   int longest = 0;
   for (int sub = 0; sub < nsub; sub++) {
-    if (sub) {
+    if (sub && s->nbox) { /* tangent boxes; the engine's rim contact needs no posing */
       plate_state(s, d, st);
       pose_boxes(s, m, w, st, 0);
     }
@@ -255,6 +281,134 @@ int butterfly_steps(const butterfly_setup *s, mjModel *m, mjData *d, butterfly_s
   }
   return longest;
 }
+
+/* ------------------------------------------------------------------ the rim narrow phase
+
+   A model opts in with a numeric "butterfly_rim" (c0, n, a_1..a_n, b_1..b_n: the rim's series
+   delta(v) = c0 + sum a_k cos kv + b_k sin kv in the plate frame) and by giving each rim-edge box
+   geom the user value RIM_EDGE_MARK first (<size nuser_geom="1"/>, user="1"). The box stands for
+   one plate: its frame is the plate frame (x, y in the plate's plane, z along the hinge), its
+   faces at z = +-half height are the plate's faces, and it must enclose the whole rim (it is the
+   pair's bounding volume). The ball is the sphere; its radius is the geom's size. */
+
+#define RIM_EDGE_MARK 1.0
+#define RIM_NEWTON_MAX 12
+
+#if BUTTERFLY_RIM_COLLISION
+static mjfCollision original_sphere_box = NULL;
+
+/* The "butterfly_rim" numeric's address in numeric_data, or -1 when the model has none. */
+static int rim_numeric(const mjModel *m) {
+  for (int i = 0; i < m->nnumeric; i++) {
+    if (strcmp(m->names + m->name_numericadr[i], "butterfly_rim") == 0) return i;
+  }
+  return -1;
+}
+
+static int is_rim_edge(const mjModel *m, int g) {
+  return m->nuser_geom >= 1 && m->geom_user[(long)g * m->nuser_geom] == RIM_EDGE_MARK;
+}
+
+/* The rim point closest to the point (cx, cy) of the plate frame: Newton on
+   (r(v) - c) . r'(v) = 0 from the polar angle of c (the rim is star-shaped about the hinge),
+   until the step is below 1e-15 rad (4-6 iterations here); returns v. */
+static double closest_rim_angle(double c0, int n, const double *a, const double *b, double cx,
+                                double cy) {
+  double v = atan2(cx, cy), r[6];
+  for (int it = 0; it < RIM_NEWTON_MAX; it++) {
+    rim_frame_of(c0, n, a, b, v, r);
+    double ex = r[0] - cx, ey = r[1] - cy;
+    double slope = r[2] * r[2] + r[3] * r[3];
+    double curve = slope + ex * r[4] + ey * r[5];
+    /* far inside a concave stretch the Hessian can vanish: fall back to a gradient step */
+    double dv = -(ex * r[2] + ey * r[3]) / (curve > 0.1 * slope ? curve : slope);
+    v += dv;
+    if (fabs(dv) < 1e-15) break;
+  }
+  return v;
+}
+
+/* The contact of the ball (sphere g1) with the rim edge of plate box g2: the nearest point of
+   the plate's edge corner line (the rim at the box face toward the ball) to the ball centre.
+   normal: from the ball to the corner (geom1 to geom2, MuJoCo's convention); tangent: along the
+   rim; dist = |centre - corner| - R_b (negative: penetration), signed by the side of the rim the
+   centre is on; pos: the midpoint between the ball's surface and the corner. */
+static int rim_contact(const mjModel *m, const mjData *d, mjPreContact *con, int g1, int g2,
+                       mjtNum margin, int numeric) {
+  const double *data = m->numeric_data + m->numeric_adr[numeric];
+  int size = m->numeric_size[numeric];
+  int n = size >= 2 ? (int)data[1] : -1;
+  if (n < 0 || n > MAX_TERMS || size != 2 + 2 * n) return 0; /* malformed: no contact */
+  const double c0 = data[0], *a = data + 2, *b = data + 2 + n;
+  const double *bp = d->geom_xpos + 3 * g2, *bm = d->geom_xmat + 9 * g2;
+  const double *sp = d->geom_xpos + 3 * g1;
+  double radius = m->geom_size[3 * g1], half_height = m->geom_size[3 * g2 + 2];
+  /* the ball centre in the box (plate) frame: xmat' (p - xpos) */
+  double w[3] = {sp[0] - bp[0], sp[1] - bp[1], sp[2] - bp[2]};
+  double cx = bm[0] * w[0] + bm[3] * w[1] + bm[6] * w[2];
+  double cy = bm[1] * w[0] + bm[4] * w[1] + bm[7] * w[2];
+  double cz = bm[2] * w[0] + bm[5] * w[1] + bm[8] * w[2];
+  double v = closest_rim_angle(c0, n, a, b, cx, cy), r[6];
+  rim_frame_of(c0, n, a, b, v, r);
+  double norm = sqrt(r[2] * r[2] + r[3] * r[3]);
+  double tx = r[2] / norm, ty = r[3] / norm;
+  double zc = cz > 0.0 ? half_height : -half_height; /* the face toward the ball */
+  double h = (cx - r[0]) * (-ty) + (cy - r[1]) * tx;  /* along n_out = (-ty, tx) */
+  double dz = zc - cz;
+  double length = sqrt(h * h + dz * dz);
+  double dist = (h > 0.0 ? length : -length) - radius;
+  if (dist > margin || length == 0.0) return 0;
+  /* ball -> corner: -h n_out in the plane; past the rim (h < 0) the plate still pushes out */
+  double ah = fabs(h);
+  double nl[3] = {ah * ty / length, -ah * tx / length, dz / length};
+  double tl[3] = {tx, ty, 0.0};
+  double reach = radius + 0.5 * dist;
+  con->dist = dist;
+  for (int i = 0; i < 3; i++) {
+    double nw = bm[3 * i] * nl[0] + bm[3 * i + 1] * nl[1] + bm[3 * i + 2] * nl[2];
+    con->normal[i] = nw;
+    con->tangent[i] = bm[3 * i] * tl[0] + bm[3 * i + 1] * tl[1] + bm[3 * i + 2] * tl[2];
+    con->pos[i] = sp[i] + reach * nw;
+  }
+  return 1;
+}
+
+/* The table entry [mjGEOM_SPHERE][mjGEOM_BOX]: the rim contact for marked boxes of a model with
+   the rim numeric, MuJoCo's own sphere-box function for every other pair. Stateless and
+   read-only on the model, so it is safe in rollout's threads. */
+static int butterfly_rim_collide(const mjModel *m, mjData *d, mjPreContact *con, int g1, int g2,
+                                 mjtNum margin) {
+  if (m->geom_type[g1] == mjGEOM_SPHERE && m->geom_type[g2] == mjGEOM_BOX && is_rim_edge(m, g2)) {
+    int numeric = rim_numeric(m);
+    if (numeric >= 0) return rim_contact(m, d, con, g1, g2, margin, numeric);
+  }
+  return original_sphere_box(m, d, con, g1, g2, margin);
+}
+
+/* Install into MuJoCo's table (its address from the loaded library): 1 installed now, 0 already
+   installed. The first original entry is kept for the pairs this function does not own. */
+int butterfly_install_rim_collision(mjfCollision *table) {
+  mjfCollision *entry = table + mjGEOM_SPHERE * mjNGEOMTYPES + mjGEOM_BOX;
+  if (*entry == butterfly_rim_collide) return 0;
+  original_sphere_box = *entry;
+  *entry = butterfly_rim_collide;
+  return 1;
+}
+
+/* Put MuJoCo's own function back (tests compare a plain model with and without). */
+int butterfly_uninstall_rim_collision(mjfCollision *table) {
+  mjfCollision *entry = table + mjGEOM_SPHERE * mjNGEOMTYPES + mjGEOM_BOX;
+  if (*entry != butterfly_rim_collide) return 0;
+  *entry = original_sphere_box;
+  return 1;
+}
+
+int butterfly_rim_collision_built(void) { return 1; }
+int butterfly_geom_types(void) { return mjNGEOMTYPES; }
+#else
+int butterfly_rim_collision_built(void) { return 0; }
+int butterfly_geom_types(void) { return mjNGEOMTYPES; }
+#endif
 
 int butterfly_header_version(void) { return mjVERSION_HEADER; }
 

@@ -1,7 +1,10 @@
 """Many MuJoCo simulations of the robot stepped together (``mujoco.batch.Batch``).
 
-Each simulation needs its tangent contact boxes moved before every step; ``Batch.expand`` gives
-every simulation its own ``body_pos``/``body_quat``, and the contact core
+With the engine's rim contact (:mod:`butterfly_mj.mujoco.rim_contact`) MuJoCo computes every
+simulation's contact itself; only the contact impedance is set per simulation (``Batch.expand``
+of ``pair_solimp``) once per control period. On the tangent-box path (no C extension) each
+simulation needs its contact boxes moved before every step; ``Batch.expand`` gives every
+simulation its own ``body_pos``/``body_quat``, and the contact core
 (:mod:`butterfly_mj.mujoco.contact`, the same formulas the single simulation runs on floats)
 serves all of them in one vectorised call. One vectorised controller call then serves every
 episode between steps, so the Python cost per episode-step shrinks with the batch size while
@@ -84,8 +87,13 @@ class BatchRunner:
         self.qvel = self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
         self.ncon = self.batch.bind("ncon")
-        self.body_pos = self.batch.expand("body_pos")
-        self.body_quat = self.batch.expand("body_quat")
+        one = ButterflyMujoco(params, model)
+        # With the engine's rim contact the boxes stay put: only the impedance is per simulation.
+        self.engine_contact, self._iterations = one.engine_contact, one.pose_iterations
+        self.body_pos = self.body_quat = None
+        if not self.engine_contact:
+            self.body_pos = self.batch.expand("body_pos")
+            self.body_quat = self.batch.expand("body_quat")
         m = model
         self._hq = int(m.joint("hinge").qposadr[0])
         self._hv = int(m.joint("hinge").dofadr[0])
@@ -99,7 +107,6 @@ class BatchRunner:
         self._tangent = (np.ones(nsim), np.zeros(nsim))
         self._posed_theta = np.zeros(nsim)
         self._impedance_rule = contact.impedance_rule(model, params.g)
-        one = ButterflyMujoco(params, model)
         self._penetration = one.static_penetration
         self.pair_solimp = None
         if self._impedance_rule is not None:
@@ -181,18 +188,20 @@ class BatchRunner:
     def update_contact_geometry(self, ids: ArrayLike | None = None, impedance: bool = True) -> None:
         """Pose the tangent boxes of the simulations ``ids`` for their current state and, with
         ``impedance``, set their contact impedance (:func:`contact.impedance`)."""
+        if self.engine_contact and not (impedance and self._impedance_rule is not None):
+            return  # nothing to pose, nothing to set
         if self._native is not None:
             self._native.pose(self._all if ids is None else self._all[ids], impedance)
             return
         sel = self._ids(ids)
         th, dth, cx, cy, vx, vy = self._plate_frame(sel)
         v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(
-            self.rim, cx, cy, self._vartheta[sel], self._depth, VECTOR
+            self.rim, cx, cy, self._vartheta[sel], self._depth, VECTOR, self._iterations
         )
         self._vartheta[sel] = v
         self._tangent[0][sel], self._tangent[1][sel] = tx, ty
         self._posed_theta[sel] = th
-        for body in self._boxes:
+        for body in () if self.engine_contact else self._boxes:
             self.body_pos[sel, body, 0] = x
             self.body_pos[sel, body, 1] = y
             self.body_quat[sel, body, 0] = qw

@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import importlib.util
-import os
 
 import mujoco
 import numpy as np
 
 from butterfly_mj.model.xp import SCALAR
-from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco import contact, extension
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
 __all__ = ["PythonSteps", "NativeSteps", "BatchPoses", "batch_poses", "period_steps", "available"]
@@ -36,7 +34,6 @@ class _Setup(ctypes.Structure):
     _fields_ = [
         ("c0", ctypes.c_double),
         ("nterms", ctypes.c_int),
-        ("k", ctypes.c_int * MAX_TERMS),
         ("a", ctypes.c_double * MAX_TERMS),
         ("b", ctypes.c_double * MAX_TERMS),
         ("hinge_qpos", ctypes.c_int),
@@ -45,6 +42,7 @@ class _Setup(ctypes.Structure):
         ("ball_dof", ctypes.c_int),
         ("box_body", ctypes.c_int * 2),
         ("nbox", ctypes.c_int),
+        ("iterations", ctypes.c_int),
         ("npair", ctypes.c_int),
         ("depth", ctypes.c_double),
         ("radius", ctypes.c_double),
@@ -71,17 +69,12 @@ class _State(ctypes.Structure):
 @functools.lru_cache(maxsize=1)
 def _library():
     """(the extension, MuJoCo's mj_step) or None."""
-    if os.environ.get("BUTTERFLY_MJ_NATIVE", "1").strip().lower() in ("0", "off", "no", "false"):
+    if extension.switched_off("BUTTERFLY_MJ_NATIVE"):
         return None
-    spec = importlib.util.find_spec("butterfly_mj.mujoco._native")
-    if spec is None or spec.origin is None:
+    ext = extension.load()
+    if not ext.usable:
         return None
-    lib = ctypes.CDLL(spec.origin)
-    if lib.butterfly_header_version() != mujoco.mj_version():
-        return None  # built against other MuJoCo headers: the struct layouts may differ
-    libmujoco = ctypes.CDLL(
-        os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
-    )
+    lib = ext.lib
     p = ctypes.c_void_p
     lib.butterfly_begin.restype = ctypes.c_double
     lib.butterfly_begin.argtypes = [p, p, p, p]
@@ -89,7 +82,7 @@ def _library():
     lib.butterfly_steps.argtypes = [p, p, p, p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p]
     lib.butterfly_pose_batch.restype = None
     lib.butterfly_pose_batch.argtypes = [p, p, p, ctypes.c_int, ctypes.c_int]
-    return lib, ctypes.cast(libmujoco.mj_step, p).value
+    return lib, ctypes.cast(ext.libmujoco.mj_step, p).value
 
 
 def available() -> bool:
@@ -97,21 +90,32 @@ def available() -> bool:
     return _library() is not None
 
 
+def _order(rim) -> int:
+    """The highest harmonic of ``rim`` with a nonzero coefficient."""
+    return max((k for k, _, _ in rim._terms), default=0)
+
+
+def _fits(rim) -> bool:
+    return _order(rim) <= MAX_TERMS
+
+
 def _setup_of(sim: ButterflyMujoco) -> tuple[_Setup, np.ndarray]:
     """The C setup of ``sim``'s model (and the array it points into, to keep alive)."""
     rim = sim.rim
-    terms = rim._terms
-    if len(terms) > MAX_TERMS:
+    if not _fits(rim):
         raise ValueError("rim: too many terms for the native path")
     s = _Setup()
-    s.c0, s.nterms = rim.c0, len(terms)
-    for i, (k, a, b) in enumerate(terms):
-        s.k[i], s.a[i], s.b[i] = k, a, b
+    s.c0, s.nterms = rim.c0, _order(rim)
+    for k, a, b in rim._terms:
+        s.a[k - 1], s.b[k - 1] = a, b
     s.hinge_qpos, s.hinge_dof = sim.hinge_qpos, sim.hinge_dof
     s.ball_qpos, s.ball_dof = sim.ball_qpos, sim.ball_dof
-    s.nbox = len(sim.box_bodies)
-    for i, body in enumerate(sim.box_bodies):
+    # With the engine's rim contact the boxes stay where the model put them: none to pose.
+    posed = () if sim.engine_contact else sim.box_bodies
+    s.nbox = len(posed)
+    for i, body in enumerate(posed):
         s.box_body[i] = body
+    s.iterations = sim.pose_iterations
     s.npair, s.depth, s.radius = sim.model.npair, sim.box_depth, sim.radius
     rule = sim._impedance_rule
     s.adaptive = rule is not None
@@ -176,7 +180,7 @@ class BatchPoses:
 def batch_poses(sim: ButterflyMujoco, arrays: dict[str, np.ndarray]) -> BatchPoses | None:
     """:class:`BatchPoses` for a batch of ``sim``'s model, or None without the extension."""
     found = _library()
-    plain = sim.tangent_boxes and len(sim.rim._terms) <= MAX_TERMS
+    plain = sim.tangent_boxes and _fits(sim.rim)
     if found is None or not plain:
         return None
     return BatchPoses(sim, found[0], arrays)
@@ -269,8 +273,11 @@ class PythonSteps:
         floats, pose, plate_frame = sim._floats, sim._pose_boxes, contact.plate_frame
         step, count = mujoco.mj_step, rule.count_without_contact
         without, drops, longest = self.without, self._drops, 0
+        # The engine's rim contact needs no posing (but the rolling resistance is applied
+        # before every step, with the pose's tangent).
+        repose = not sim.engine_contact or sim.rolling_resistance > 0
         for sub in range(n):
-            if sub:
+            if sub and repose:
                 th, dth, px, py, vx, vy = floats()
                 pose(th, dth, *plate_frame(th, dth, px, py, vx, vy, SCALAR), False)
             step(m, d)
@@ -287,7 +294,7 @@ def period_steps(sim: ButterflyMujoco, *, native: bool = True) -> PythonSteps | 
     """The physics steps of ``sim``'s control periods: native when available (and asked)."""
     lib = _library() if native else None
     # The rolling resistance (a torque applied before each step) is in the Python path only.
-    plain = sim.tangent_boxes and len(sim.rim._terms) <= MAX_TERMS and not sim.rolling_resistance
+    plain = sim.tangent_boxes and _fits(sim.rim) and not sim.rolling_resistance
     if lib is None or not plain:
         return PythonSteps(sim)
     return NativeSteps(sim, *lib)

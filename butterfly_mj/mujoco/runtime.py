@@ -1,9 +1,11 @@
-"""One MuJoCo simulation of the robot: tangent contact boxes, state and contact read-out.
+"""One MuJoCo simulation of the robot: the contact's impedance, state and contact read-out.
 
 :class:`ButterflyMujoco` owns an ``mjModel``/``mjData`` pair of the generated model and provides
 
-* :meth:`~ButterflyMujoco.step` - set the plate torque, move the tangent boxes to the rim point
-  closest to the ball (:mod:`butterfly_mj.mujoco.contact`), ``mj_step``;
+* :meth:`~ButterflyMujoco.step` - set the plate torque, set the contact impedance for the state
+  (and, on the tangent-box path only, move the boxes to the rim point closest to the ball,
+  :mod:`butterfly_mj.mujoco.contact`), ``mj_step``. With the engine's rim contact
+  (:mod:`butterfly_mj.mujoco.rim_contact`) MuJoCo computes the contact itself;
 * :meth:`~ButterflyMujoco.get_state` / :meth:`~ButterflyMujoco.set_state` - (theta, phi, theta',
   phi') through the named joints, and the inverse consistent with rolling without slip;
 * :meth:`~ButterflyMujoco.contact_forces` - MuJoCo's contact forces summed per plate and
@@ -36,7 +38,7 @@ from butterfly_mj.model.dynamics import ROLLING_SIGN_SCALE
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import SCALAR
-from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco import contact, rim_contact
 from butterfly_mj.mujoco.files import load_model
 
 __all__ = ["ButterflyMujoco"]
@@ -78,6 +80,13 @@ class ButterflyMujoco:
         self.glue = m.equality("glue").id
         bodies = {m.body(b).name for b in range(m.nbody)}
         self.tangent_boxes = "contact_front" in bodies
+        # MuJoCo's narrow phase computes the rim contact itself (rim_contact): the boxes stay
+        # put; else they are re-posed tangent to the rim before every step.
+        self.engine_contact = self.tangent_boxes and rim_contact.engine_contact(m)
+        # Newton iterations of a pose: one per physics step suffices on the tangent-box path
+        # (contact.tangent_pose); with the engine's contact the pose (for the impedance and the
+        # force projection) is taken once per control period, 1 ms apart: run it to convergence.
+        self.pose_iterations = 3 if self.engine_contact else 1
         self._box_pos: list[Array] = []
         self._box_quat: list[Array] = []
         self.box_bodies: tuple[int, ...] = ()
@@ -165,7 +174,10 @@ class ButterflyMujoco:
     def update_contact_geometry(self, impedance: bool = True) -> None:
         """Move both tangent boxes to the rim point closest to the ball (plate frame) and, with
         ``impedance``, set the contact impedance for the state (:func:`contact.impedance`; an
-        episode sets it once per control period)."""
+        episode sets it once per control period). With the engine's rim contact there is no box
+        to move: without ``impedance`` (and rolling resistance) this does nothing."""
+        if self.engine_contact and not impedance and not self.rolling_resistance:
+            return
         self._pose_boxes(*self._plate_frame(), impedance)
 
     def _pose_boxes(
@@ -184,16 +196,17 @@ class ButterflyMujoco:
         if self.rolling_resistance > 0:  # the forces of the last step, at its pose
             self._resist_rolling(self.contact_forces()[0], dtheta)
         v, x, y, qw, qz, tx, ty, kappa = contact.tangent_pose(
-            self.rim, cx, cy, self._vartheta, self.box_depth, SCALAR
+            self.rim, cx, cy, self._vartheta, self.box_depth, SCALAR, self.pose_iterations
         )
         self._vartheta = v
         self._tangent = (tx, ty)
         self._posed_theta = theta
-        for pos, quat in zip(self._box_pos, self._box_quat, strict=True):
-            pos[0] = x
-            pos[1] = y
-            quat[0] = qw
-            quat[3] = qz
+        if not self.engine_contact:
+            for pos, quat in zip(self._box_pos, self._box_quat, strict=True):
+                pos[0] = x
+                pos[1] = y
+                quat[0] = qw
+                quat[3] = qz
         if impedance and self._impedance_rule is not None:
             d = contact.impedance(
                 theta, dtheta, cx, cy, vx, vy, tx, ty, kappa, self.radius,

@@ -4,6 +4,7 @@
        d=0.025 g=9.81 rim_delta0=0.1095 rim_delta2=0.0405
        effective_radius=0.01084677371 -->
   <compiler angle="radian" meshdir="assets" inertiafromgeom="false" autolimits="true"/>
+  <size nuser_geom="1"/>
   <option timestep="0.00025" gravity="0 -9.81 0"
           integrator="Euler" cone="elliptic"/>
 
@@ -33,11 +34,11 @@
             material="plate_back" contype="0" conaffinity="0" group="1"/>
       <geom name="axle" type="cylinder" size="0.006 0.0185"
             material="axle" contype="0" conaffinity="0" group="1"/>
-      <body name="contact_front" pos="0 0.059 0.0145">
-        <geom name="edge_front" type="box" size="0.01 0.01 0.002" contype="0" conaffinity="0" group="3" rgba="0.9 0.9 0.2 0.5"/>
+      <body name="contact_front" pos="0 0 0.0145">
+        <geom name="edge_front" type="box" size="0.16655 0.16655 0.002" user="1" contype="0" conaffinity="0" group="3" rgba="0.9 0.9 0.2 0.2"/>
       </body>
-      <body name="contact_back" pos="0 0.059 -0.0145">
-        <geom name="edge_back" type="box" size="0.01 0.01 0.002" contype="0" conaffinity="0" group="3" rgba="0.9 0.9 0.2 0.5"/>
+      <body name="contact_back" pos="0 0 -0.0145">
+        <geom name="edge_back" type="box" size="0.16655 0.16655 0.002" user="1" contype="0" conaffinity="0" group="3" rgba="0.9 0.9 0.2 0.2"/>
       </body>
     </body>
     <body name="ball" pos="0 0.07984677371 0">
@@ -53,6 +54,10 @@
   </contact>
 
   <custom>
+    <!-- The rim of both plates for the rim contact in MuJoCo's narrow phase (geoms with user
+         value 1 are rim edges): c0, n, a_1..a_n, b_1..b_n of
+         delta(v) = c0 + sum a_k cos kv + b_k sin kv, r(v) = delta(v) [sin v, cos v] -->
+    <numeric name="butterfly_rim" data="0.1095 2.0 0.0 -0.0405 0.0 0.0"/>
     <!-- read by butterfly_mj.mujoco.contact.impedance: adaptive (0/1), safety, floor -->
     <numeric name="butterfly_impedance" data="1 1.5 0.2"/>
   </custom>

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, run_episode
@@ -25,15 +26,19 @@ def test_batched_episodes_equal_single_episodes(params, designed, controller, mj
         np.testing.assert_allclose(final[i], log.state[-1], atol=1e-9)
 
 
-def test_the_native_batch_poses_equal_the_numpy_poses(params, mj_model):
-    """The batch's box poses in C (the single simulation's C code) and in numpy agree to
-    rounding over 200 steps of many states, with a live subset changing between steps."""
-    import pytest
-
-    from butterfly_mj.mujoco import native
+@pytest.mark.parametrize("path", ["tangent boxes", "engine contact"])
+def test_the_native_batch_poses_equal_the_numpy_poses(params, path):
+    """The batch's box poses (tangent boxes) or impedances (engine contact) in C (the single
+    simulation's C code) and in numpy agree to rounding over 200 steps of many states, with a
+    live subset changing between steps."""
+    from butterfly_mj.mujoco import native, rim_contact
+    from butterfly_mj.mujoco.files import load_model
 
     if not native.available():
         pytest.skip("the native extension is not built")
+    mj_model = load_model(params)
+    if path == "tangent boxes":
+        rim_contact.use_tangent_boxes(mj_model)
     rng = np.random.default_rng(0)
     states = np.column_stack([rng.uniform(-3, 3, 40), rng.uniform(-3, 3, 40),
                               rng.uniform(-5, 5, 40), rng.uniform(-5, 5, 40)])  # fmt: skip
@@ -47,6 +52,10 @@ def test_the_native_batch_poses_equal_the_numpy_poses(params, mj_model):
         for runner in (fast, plain):
             runner.update_contact_geometry(ids, impedance=k % 4 == 0)
             runner.advance(np.full(ids.size, 1e-3), ids)
-    for name in ("body_pos", "body_quat", "pair_solimp", "qpos", "qvel"):
+    assert fast.engine_contact == (path == "engine contact")
+    names = ("pair_solimp", "qpos", "qvel")
+    if not fast.engine_contact:
+        names += ("body_pos", "body_quat")
+    for name in names:
         np.testing.assert_allclose(getattr(fast, name), getattr(plain, name), rtol=0, atol=1e-12,
                                    err_msg=name)  # fmt: skip

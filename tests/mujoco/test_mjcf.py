@@ -7,7 +7,7 @@ import pytest
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.params import RobotParams
-from butterfly_mj.mujoco import mjcf
+from butterfly_mj.mujoco import mjcf, rim_contact
 from butterfly_mj.mujoco.files import (
     MujocoModelError,
     compile_scene,
@@ -98,8 +98,10 @@ def test_plate_mesh_is_a_closed_solid_of_the_rim_area(params):
 
 def test_tangent_box_face_touches_the_rim_at_the_closest_point(params):
     """The box face lies on the rim point nearest the ball centre, found here by brute force
-    over a dense sampling of the rim (independent of the Newton solve), tangent to the rim."""
-    sim = ButterflyMujoco.from_params(params)
+    over a dense sampling of the rim (independent of the Newton solve), tangent to the rim.
+    (The tangent-box path: the fallback without the engine's rim contact.)"""
+    sim = ButterflyMujoco(params, rim_contact.use_tangent_boxes(load_model(params)))
+    assert not sim.engine_contact
     v = np.linspace(-np.pi, np.pi, 400_001)
     points = params.rim.point_derivatives(v, 0)[0]
     for phi in (0.4, -0.3, 0.1, 1.5):
