@@ -82,9 +82,10 @@ def tangent_pose(
     box body: its centre ``depth`` (its half-depth) inside the rim along -n_out = (ty, -tx), its
     orientation the rotation about z by the tangent's angle (quaternion qw + qz k).
 
-    Per physics step one iteration suffices: the ball moves the closest point by about 1e-3 rad a
-    millisecond, the iteration converges quadratically, and a tangent plane put a distance dv off
-    the closest point is off the rim near the ball by only kappa (|r'| dv)^2 / 2. The last
+    Per physics step one or two iterations suffice: the ball moves the closest point by about
+    1e-3 rad a millisecond, the iteration converges quadratically, and a tangent plane put a
+    distance dv off the closest point is off the rim near the ball by only kappa (|r'| dv)^2 / 2
+    (the runtime uses two: see ``ButterflyMujoco.pose_iterations``). The last
     iteration's step dv is applied to the rim point and tangent by Taylor's rule from the same
     rim evaluation (error O(dv^3), below 1e-10 m), so a step costs one rim evaluation.
 

@@ -83,10 +83,11 @@ class ButterflyMujoco:
         # MuJoCo's narrow phase computes the rim contact itself (rim_contact): the boxes stay
         # put; else they are re-posed tangent to the rim before every step.
         self.engine_contact = self.tangent_boxes and rim_contact.engine_contact(m)
-        # Newton iterations of a pose: one per physics step suffices on the tangent-box path
-        # (contact.tangent_pose); with the engine's contact the pose (for the impedance and the
-        # force projection) is taken once per control period, 1 ms apart: run it to convergence.
-        self.pose_iterations = 3 if self.engine_contact else 1
+        # Newton iterations of a pose. Tangent-box path, every physics step: with one, the box
+        # stays a few 1e-9 m off the exact closest point and the closed loop drifts 1e-5 rad
+        # from the exact contact in 10 s (surov2015); with two, 1e-11 rad. Engine contact: the
+        # pose (for the impedance and the force projection) is taken once per control period.
+        self.pose_iterations = 3 if self.engine_contact else 2
         self._box_pos: list[Array] = []
         self._box_quat: list[Array] = []
         self.box_bodies: tuple[int, ...] = ()
