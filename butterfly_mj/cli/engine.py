@@ -1,5 +1,5 @@
-"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, demo; the robot's
-logs: replay, fit."""
+"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, view, demo; the
+robot's logs: replay, fit."""
 
 from __future__ import annotations
 
@@ -7,7 +7,14 @@ import argparse
 from pathlib import Path
 
 from butterfly_mj.cli.analytic import add_control, synthesize_from
-from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
+from butterfly_mj.cli.options import (
+    add_outputs,
+    add_vhc,
+    command,
+    deliver,
+    orbit_spec,
+    params_from,
+)
 from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
 from butterfly_mj.io import Outputs, Report
 
@@ -160,6 +167,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
             out.rmdir()  # a failed demo leaves no trace
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    """The closed loop in MuJoCo's interactive viewer, in real time.
+
+    Open the passive viewer (mujoco.viewer.launch_passive) on the robot under the transverse-LQR
+    controller (--controller none: no torque), from the orbit or from rest; the planned orbit is
+    drawn as the ball's path. Space pauses, backspace resets; close the window to end (or
+    --duration). Needs a display: without one it says so and exits 2."""
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.studies.view import view_report
+
+    params = params_from(args)
+    config = EpisodeConfig(control_rate=args.control_rate)  # validated before any work
+    if args.controller == "lqr":
+        orbit, result = synthesize_from(args, params)
+        controller = result.controller
+    else:
+        orbit, controller = orbit_spec(args).plan(params), None
+    report = view_report(params, orbit, controller, start=args.start,
+                         control_rate=config.control_rate, duration=args.duration)  # fmt: skip
+    return deliver(args, report)
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     """Predict the ball from a log's measured plate motion, window by window.
 
@@ -198,6 +227,7 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.sensing.camera_model import CameraModel
     from butterfly_mj.sensing.robot_log import FORMATS
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
@@ -234,6 +264,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     episode = ("duration", "converge_tol", "control_rate", "slip_threshold", "seed")
     _engine_options(p, *episode, duration=10.0)
     add_outputs(p, log="write the per-state outcome: STEM.npz")
+    p = command(sub, "view", cmd_view)
+    p.add_argument("--controller", choices=["lqr", "none"], default="lqr",
+                   help="lqr: the transverse LQR (default); none: no torque")  # fmt: skip
+    p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+    add_option(p, "--duration", None, "stop after this simulated time [s] (default: when the"
+               " window is closed)", lo=0, hi=1e6, open_lo=True)  # fmt: skip
+    add_vhc(p)
+    add_control(p, q_default=MUJOCO_Q, rate=False)
+    add_options(p.add_argument_group("episode"), EpisodeConfig, ["control_rate"])
+    add_outputs(p, plot=False)
     p = command(sub, "demo", cmd_demo)
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip

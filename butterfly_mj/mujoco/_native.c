@@ -49,6 +49,8 @@ typedef struct {
   /* adaptive impedance: on, g, d_high, d_low, safety */
   int adaptive;
   double g, d_high, d_low, safety;
+  int actuator;              /* the plate motor's index in ctrl, -1: plates locked */
+  double plate_accel_gain;   /* theta'' per unit of ctrl under the motor alone [rad/s^2] */
   const int *geom_front; /* per geom: 1 on the front plate */
   int ball_geom;
 } butterfly_setup;
@@ -124,7 +126,8 @@ static void plate_state(const butterfly_setup *s, const mjData *d, double st[6])
 /* contact.tangent_pose (s->iterations), runtime._pose_boxes and contact.impedance, into the
    body_pos (nbody x 3), body_quat (nbody x 4) and pair_solimp (npair x mjNIMP) of a model */
 static void pose_into(const butterfly_setup *s, butterfly_state *w, const double st[6],
-                      int impedance, double *body_pos, double *body_quat, double *pair_solimp) {
+                      int impedance, const double *ctrl, double *body_pos, double *body_quat,
+                      double *pair_solimp) {
   double th = st[0], dth = st[1], cx = st[2], cy = st[3], vx = st[4], vy = st[5];
   double r[6];
   double v = w->vartheta, dv = 0.0;
@@ -162,22 +165,23 @@ static void pose_into(const butterfly_setup *s, butterfly_state *w, const double
     double s_dot = vx * tx + vy * ty;
     double away = nx * (dth * dth * cx + 2.0 * dth * vy) + ny * (dth * dth * cy - 2.0 * dth * vx) +
                   kappa_rho * s_dot * s_dot;
-    double into = s->g * (sin(th) * nx + cos(th) * ny);
+    double ddth = s->actuator >= 0 ? ctrl[s->actuator] * s->plate_accel_gain : 0.0;
+    double into = s->g * (sin(th) * nx + cos(th) * ny) + ddth * (ny * cx - nx * cy);
     double ratio = py_min(py_max(away, 0.0), INFINITY) / py_min(py_max(into, 1e-6), INFINITY);
     double dimp = py_min(py_max(1.0 - s->safety * ratio, s->d_low), s->d_high);
     for (int i = 0; i < s->npair; i++) pair_solimp[mjNIMP * i] = dimp;
   }
 }
 
-static void pose_boxes(const butterfly_setup *s, mjModel *m, butterfly_state *w,
-                       const double st[6], int impedance) {
-  pose_into(s, w, st, impedance, m->body_pos, m->body_quat, m->pair_solimp);
+static void pose_boxes(const butterfly_setup *s, mjModel *m, const mjData *d,
+                       butterfly_state *w, const double st[6], int impedance) {
+  pose_into(s, w, st, impedance, d->ctrl, m->body_pos, m->body_quat, m->pair_solimp);
 }
 
 /* The rows of many simulations of one mujoco.batch.Batch: strides in doubles per simulation. */
 typedef struct {
-  const double *qpos, *qvel;
-  long qpos_stride, qvel_stride;
+  const double *qpos, *qvel, *ctrl;
+  long qpos_stride, qvel_stride, ctrl_stride;
   double *body_pos, *body_quat, *pair_solimp;
   long body_pos_stride, body_quat_stride, pair_solimp_stride;
   double *vartheta, *tx, *ty, *posed_theta; /* per simulation: the last pose */
@@ -193,7 +197,8 @@ void butterfly_pose_batch(const butterfly_setup *s, const butterfly_batch *b, co
     long i = ids[j];
     plate_state_of(s, b->qpos + i * b->qpos_stride, b->qvel + i * b->qvel_stride, st);
     w.vartheta = b->vartheta[i];
-    pose_into(s, &w, st, impedance, b->body_pos ? b->body_pos + i * b->body_pos_stride : NULL,
+    pose_into(s, &w, st, impedance, b->ctrl + i * b->ctrl_stride,
+              b->body_pos ? b->body_pos + i * b->body_pos_stride : NULL,
               b->body_quat ? b->body_quat + i * b->body_quat_stride : NULL,
               b->pair_solimp ? b->pair_solimp + i * b->pair_solimp_stride : NULL);
     b->vartheta[i] = w.vartheta;
@@ -251,7 +256,7 @@ double butterfly_begin(const butterfly_setup *s, mjModel *m, const mjData *d,
                        butterfly_state *w) {
   double st[6];
   plate_state(s, d, st);
-  pose_boxes(s, m, w, st, 1);
+  pose_boxes(s, m, d, w, st, 1);
   const double *q = d->qpos + s->ball_qpos + 3, *om = d->qvel + s->ball_dof + 3;
   double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
   double spin = 2 * (qx * qz - qw * qy) * om[0] + 2 * (qy * qz + qw * qx) * om[1] +
@@ -271,7 +276,7 @@ int butterfly_steps(const butterfly_setup *s, mjModel *m, mjData *d, butterfly_s
   for (int sub = 0; sub < nsub; sub++) {
     if (sub && s->nbox) { /* tangent boxes; the engine's rim contact needs no posing */
       plate_state(s, d, st);
-      pose_boxes(s, m, w, st, 0);
+      pose_boxes(s, m, d, w, st, 0);
     }
     step(m, d);
     if (sub == 0 && force_out) forces(s, d, w, force_out);

@@ -90,6 +90,7 @@ class BatchRunner:
         one = ButterflyMujoco(params, model)
         # With the engine's rim contact the boxes stay put: only the impedance is per simulation.
         self.engine_contact, self._iterations = one.engine_contact, one.pose_iterations
+        self._accel_gain = one.plate_accel_gain
         self.body_pos = self.body_quat = None
         if not self.engine_contact:
             self.body_pos = self.batch.expand("body_pos")
@@ -114,7 +115,7 @@ class BatchRunner:
         # The poses in C when the extension is built (BUTTERFLY_MJ_NATIVE=0: numpy).
         self._all = np.arange(nsim, dtype=np.int64)  # ids[...] checks and wraps like numpy
         self._native = None if not native else batch_poses(one, {
-            "qpos": self.qpos, "qvel": self.qvel, "body_pos": self.body_pos,
+            "qpos": self.qpos, "qvel": self.qvel, "ctrl": self.ctrl, "body_pos": self.body_pos,
             "body_quat": self.body_quat, "pair_solimp": self.pair_solimp,
             "vartheta": self._vartheta, "tx": self._tangent[0], "ty": self._tangent[1],
             "posed_theta": self._posed_theta})  # fmt: skip
@@ -187,7 +188,8 @@ class BatchRunner:
     # ------------------------------------------------------------------ stepping
     def update_contact_geometry(self, ids: ArrayLike | None = None, impedance: bool = True) -> None:
         """Pose the tangent boxes of the simulations ``ids`` for their current state and, with
-        ``impedance``, set their contact impedance (:func:`contact.impedance`)."""
+        ``impedance``, set their contact impedance (:func:`contact.impedance`; it reads the
+        plate torque in ``ctrl``: set it first)."""
         if self.engine_contact and not (impedance and self._impedance_rule is not None):
             return  # nothing to pose, nothing to set
         if self._native is not None:
@@ -207,9 +209,11 @@ class BatchRunner:
             self.body_quat[sel, body, 0] = qw
             self.body_quat[sel, body, 3] = qz
         if impedance and self._impedance_rule is not None:
+            ddth = self.ctrl[sel, 0] * self._accel_gain
             d = contact.impedance(
-                th, dth, cx, cy, vx, vy, tx, ty, kappa, self.radius, self._impedance_rule, VECTOR
-            )
+                th, dth, ddth, cx, cy, vx, vy, tx, ty, kappa, self.radius, self._impedance_rule,
+                VECTOR,
+            )  # fmt: skip
             self.pair_solimp[sel, :, 0] = d[:, None]
 
     def world_tangents(self, ids: ArrayLike | None = None) -> tuple[Array, Array]:

@@ -123,6 +123,7 @@ def impedance_rule(model: Any, g: float) -> tuple[float, float, float, float] | 
 def impedance(
     theta: Any,
     dtheta: Any,
+    ddtheta: Any,
     cx: Any,
     cy: Any,
     vx: Any,
@@ -147,6 +148,14 @@ def impedance(
     d = clip(1 - safety c / a0, d_low, d_high): the stiff solimp where c is small (locked or
     slow plates keep their rolling fidelity), as soft as the kinematics demand at speed.
 
+    The free acceleration a0 is MuJoCo's: the relative acceleration of the ball and the plate
+    point without the contact force (J qacc_smooth). It holds gravity's share and the plate's
+    own angular acceleration under the motor torque, ``ddtheta`` (theta'' without contact
+    forces, gear u / I_hinge): the rim point accelerates by theta'' k x r, which presses into
+    the ball or runs away from it (about 6 m/s^2 at 60 rad/s^2, the acceleration of a start
+    from rest on a fast orbit). The terms quadratic in the velocities (curvature, centrifugal,
+    Coriolis) are not in MuJoCo's constraint (no J' q'): they are ``c``.
+
     ``rule`` is (g [m/s^2], d_high, d_low, safety); the ball state is plate-frame (see
     :func:`plate_frame`), the tangent and curvature those of :func:`tangent_pose`.
     """
@@ -159,7 +168,9 @@ def impedance(
         + ny * (dtheta * dtheta * cy - 2.0 * dtheta * vx)
         + kappa_rho * s_dot * s_dot
     )
-    into = g * (xp.sin(theta) * nx + xp.cos(theta) * ny)  # gravity along -n_out, world frame
+    # gravity along -n_out (world frame), and the plate point's theta'' k x r along n_out
+    # (n_out . k x c = n_out . k x r: c - r is along n_out)
+    into = g * (xp.sin(theta) * nx + xp.cos(theta) * ny) + ddtheta * (ny * cx - nx * cy)
     ratio = xp.clip(away, 0.0, math.inf) / xp.clip(into, 1e-6, math.inf)
     return xp.clip(1.0 - safety * ratio, d_low, d_high)
 

@@ -193,6 +193,8 @@ def run_episode(
         u = float(fast(*x) if fast is not None else controller(np.array(x)))
         if limit is not None:
             u = min(max(u, -limit), limit)
+        if act >= 0:
+            ctrl[act] = u  # before begin(): the impedance reads the plate's acceleration
         slip = begin()
         logged = k % log_every == 0
         if logged:
@@ -202,8 +204,6 @@ def run_episode(
             mj_kinematics(m, d)  # draw the state the controller just read, not the last step's
             frame_callback(sim, step * dt, np.array(x))
             next_frame += frame_interval
-        if act >= 0:
-            ctrl[act] = u
         longest, drops = run_steps(per_control, step, rule, logged)
         if logged:
             forces.append(physics.force)

@@ -51,6 +51,8 @@ class _Setup(ctypes.Structure):
         ("d_high", ctypes.c_double),
         ("d_low", ctypes.c_double),
         ("safety", ctypes.c_double),
+        ("actuator", ctypes.c_int),
+        ("plate_accel_gain", ctypes.c_double),
         ("geom_front", ctypes.POINTER(ctypes.c_int)),
         ("ball_geom", ctypes.c_int),
     ]
@@ -121,6 +123,7 @@ def _setup_of(sim: ButterflyMujoco) -> tuple[_Setup, np.ndarray]:
     s.adaptive = rule is not None
     if rule is not None:
         s.g, s.d_high, s.d_low, s.safety = rule
+    s.actuator, s.plate_accel_gain = sim.actuator, sim.plate_accel_gain
     front = np.ascontiguousarray(sim._geom_front, dtype=np.int32)
     s.geom_front = front.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
     s.ball_geom = sim.ball_geom
@@ -131,8 +134,10 @@ class _Batch(ctypes.Structure):
     _fields_ = [
         ("qpos", ctypes.c_void_p),
         ("qvel", ctypes.c_void_p),
+        ("ctrl", ctypes.c_void_p),
         ("qpos_stride", ctypes.c_long),
         ("qvel_stride", ctypes.c_long),
+        ("ctrl_stride", ctypes.c_long),
         ("body_pos", ctypes.c_void_p),
         ("body_quat", ctypes.c_void_p),
         ("pair_solimp", ctypes.c_void_p),
@@ -157,7 +162,7 @@ class BatchPoses:
         self._setup, self._front = _setup_of(sim)
         self._arrays = arrays  # kept alive: the C struct points into them
         b = _Batch()
-        for name in ("qpos", "qvel", "body_pos", "body_quat", "pair_solimp"):
+        for name in ("qpos", "qvel", "ctrl", "body_pos", "body_quat", "pair_solimp"):
             a = arrays.get(name)
             if a is None:
                 continue

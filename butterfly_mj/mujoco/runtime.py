@@ -103,6 +103,12 @@ class ButterflyMujoco:
         # The step's contact impedance (the model's butterfly_impedance numeric; see
         # contact.impedance): solimp dmin of each ball-box pair, rewritten every step.
         self._impedance_rule = contact.impedance_rule(m, params.g)
+        # theta'' of the plates under the motor alone per unit of ctrl (gear / I_hinge): the
+        # impedance needs the plate's own acceleration (contact.impedance)
+        self.plate_accel_gain = 0.0
+        if self.has_hinge:
+            inertia = m.body_inertia[self.plates_body][2] + m.dof_armature[self.hinge_dof]
+            self.plate_accel_gain = float(m.actuator_gear[self.actuator, 0] / inertia)
         self._penetration = 0.0
         self._solimp = [m.pair_solimp[i] for i in range(m.npair)]
         # Live views of the state: read as floats once per step.
@@ -209,8 +215,9 @@ class ButterflyMujoco:
                 quat[0] = qw
                 quat[3] = qz
         if impedance and self._impedance_rule is not None:
+            ddtheta = self._ctrl[self.actuator] * self.plate_accel_gain if self.has_hinge else 0.0
             d = contact.impedance(
-                theta, dtheta, cx, cy, vx, vy, tx, ty, kappa, self.radius,
+                theta, dtheta, float(ddtheta), cx, cy, vx, vy, tx, ty, kappa, self.radius,
                 self._impedance_rule, SCALAR,
             )  # fmt: skip
             for row in self._solimp:

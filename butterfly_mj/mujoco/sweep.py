@@ -296,6 +296,7 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
         last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
         if step * dt >= judge_from:
             worst[alive] = np.maximum(worst[alive], norm)
+        runner.ctrl[alive, 0] = u  # the impedance reads the plate's acceleration under it
         runner.update_contact_geometry(alive, impedance=True)
         slip = runner.slip_speeds(alive)
         longest = np.zeros(alive.size, dtype=int)
