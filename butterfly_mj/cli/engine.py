@@ -9,11 +9,13 @@ from pathlib import Path
 from butterfly_mj.cli.analytic import add_control, synthesize_from
 from butterfly_mj.cli.options import (
     add_outputs,
+    add_timestep,
     add_vhc,
     command,
     deliver,
     orbit_spec,
     params_from,
+    timestep_for,
 )
 from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
 from butterfly_mj.io import Outputs, Report
@@ -53,12 +55,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from controllers import EPISODE_Q, stabilize
 
     params = params_from(args)
-    slow, fast_spec = (OrbitSpec(name) for name in ROBOT_ORBITS[args.robot])
+    slow_name, fast_name = ROBOT_ORBITS[args.robot]
+    fast_spec = from_args(OrbitSpec, args, vhc=args.vhc or fast_name)
     fast = None
+    orbit = fast_spec.plan(params)  # the closed-loop and driven orbit, and the auto step's
     if not args.no_fast:  # the fast regime under its sampled-data gains
-        orbit = fast_spec.plan(params)
         fast = (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
-    return deliver(args, validate_report(params, slow.plan(params), fast=fast))
+    timestep = timestep_for(args, orbit)
+    report = validate_report(params, OrbitSpec(slow_name).plan(params), fast=fast,
+                             timestep=timestep)  # fmt: skip
+    report.summary["fast_orbit"] = fast_spec.vhc
+    return deliver(args, report)
 
 
 def add_episode(p: argparse.ArgumentParser, *names: str, **defaults) -> None:
@@ -108,7 +115,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
             report = episode_report(
                 params, orbit, ctrl, config, start=args.start, sensor=sensor, camera=camera,
                 video=video if args.video else None, progress=bar.update,
-                metadata={"gains_source": ctrl.source},
+                metadata={"gains_source": ctrl.source}, timestep=timestep_for(args, orbit),
             )  # fmt: skip
         report.summary.update({"video": str(args.video)} if args.video else {})
         return deliver(args, report, out=out)
@@ -124,8 +131,10 @@ def cmd_crossval(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.crossval import crossval_report
 
     params, config, orbit, ctrl = _setup(args)
-    sim = ButterflyMujoco.from_params(params)
-    return deliver(args, crossval_report(sim, ctrl, orbit, periods=args.periods, config=config))
+    sim = ButterflyMujoco.from_params(params, timestep=timestep_for(args, orbit))
+    report = crossval_report(sim, ctrl, orbit, periods=args.periods, config=config)
+    report.summary["timestep_s"] = float(sim.model.opt.timestep)
+    return deliver(args, report)
 
 
 def cmd_roa(args: argparse.Namespace) -> int:
@@ -138,7 +147,7 @@ def cmd_roa(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.roa import roa_report
 
     params, config, orbit, ctrl = _setup(args)
-    model = load_model(params)
+    model = load_model(params, timestep=timestep_for(args, orbit))
     steps = 5 * args.points**3 * config.duration / model.opt.timestep
     with _bar(args, steps, "roa", unit="ep-step") as bar:
         report = roa_report(params, model, ctrl, orbit, points=args.points, config=config,
@@ -160,6 +169,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             "--json", args.json or out / "demo.json", "--log", out / "demo_log"]  # fmt: skip
     argv += (["--params", args.params] if args.params else []) + [
         item for p in args.param for item in ("--param", p)]  # fmt: skip
+    argv += ["--timestep", args.timestep]
     try:
         return cmd_episode(build_parser().parse_args(map(str, argv)))
     finally:
@@ -185,7 +195,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     else:
         orbit, controller = orbit_spec(args).plan(params), None
     report = view_report(params, orbit, controller, start=args.start,
-                         control_rate=config.control_rate, duration=args.duration)  # fmt: skip
+                         control_rate=config.control_rate, duration=args.duration,
+                         timestep=timestep_for(args, orbit))  # fmt: skip
     return deliver(args, report)
 
 
@@ -224,10 +235,12 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
     add_vhc(p)
     add_control(p, q_default=MUJOCO_Q, rate=False)
     add_episode(p, *episode, **defaults)
+    add_timestep(p)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.sensing.camera_model import CameraModel
     from butterfly_mj.sensing.robot_log import FORMATS
     from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
@@ -241,6 +254,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_outputs(p, plot=False)
     p = command(sub, "validate-mujoco", cmd_validate)
     p.add_argument("--no-fast", action="store_true", help="skip the fast regime (surov2015)")
+    add_options(p.add_argument_group("fast-regime orbit (default: surov2015; ntnu's own VHC for"
+                                     " --robot ntnu)"), OrbitSpec, vhc=None)  # fmt: skip
+    add_timestep(p)
     add_outputs(p)
     p = command(sub, "episode", cmd_episode)
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
@@ -273,10 +289,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_vhc(p)
     add_control(p, q_default=MUJOCO_Q, rate=False)
     add_options(p.add_argument_group("episode"), EpisodeConfig, ["control_rate"])
+    add_timestep(p)
     add_outputs(p, plot=False)
     p = command(sub, "demo", cmd_demo)
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip
+    add_timestep(p)
     add_outputs(p, plot=False)
     for name, func, nargs in (("replay", cmd_replay, 1), ("fit", cmd_fit, "+")):
         p = command(sub, name, func)

@@ -106,16 +106,34 @@ def compile_scene(path: Path, params: RobotParams | None = None) -> mujoco.MjMod
 
 
 def load_model(
-    params: RobotParams, *, model_dir: str | Path | None = None, **variant: Any
+    params: RobotParams,
+    *,
+    model_dir: str | Path | None = None,
+    timestep: float | None = None,
+    **variant: Any,
 ) -> mujoco.MjModel:
     """Compile the scene of ``params`` (see the module docstring); ``model_dir`` compiles a
     given folder instead. ``variant``: ``torque_limit``, ``plates_locked``, ``collision``,
-    ``polygon_pieces`` and the contact settings of :func:`~butterfly_mj.mujoco.mjcf.robot_xml`."""
+    ``polygon_pieces`` (options of :func:`~butterfly_mj.mujoco.mjcf.robot_xml`) and ``contact``
+    (:class:`~butterfly_mj.mujoco.settings.ContactSettings`). ``timestep`` [s] is short for
+    ``contact=ContactSettings.for_timestep(timestep)``. The contact settings are written into
+    the compiled model: a time step needs no model folder of its own."""
+    from butterfly_mj.mujoco.settings import ContactSettings
+
+    contact = variant.pop("contact", None)
+    if timestep is not None:
+        if contact is not None:
+            raise TypeError("load_model: give timestep or contact, not both")
+        contact = ContactSettings.for_timestep(timestep)
     if model_dir is not None:
-        return apply_dissipation(compile_scene(Path(model_dir) / "scene.xml", params), params)
-    # The model folder holds the conservative robot; the dissipation is set on the compiled model.
-    with model_folder(params.conservative(), **variant) as folder:
-        return apply_dissipation(compile_scene(folder / "scene.xml", params), params)
+        model = compile_scene(Path(model_dir) / "scene.xml", params)
+    else:
+        # The folder holds the conservative robot; the dissipation is set on the compiled model.
+        with model_folder(params.conservative(), **variant) as folder:
+            model = compile_scene(folder / "scene.xml", params)
+    if contact is not None:
+        contact.apply(model)
+    return apply_dissipation(model, params)
 
 
 def apply_dissipation(model: mujoco.MjModel, params: RobotParams) -> mujoco.MjModel:

@@ -44,7 +44,43 @@ class ContactSettings:
     friction: float = 1.0
     adaptive: bool = True
     impedance_safety: float = 1.5
-    impedance_floor: float = 0.2
+    impedance_floor: float = 0.03
+
+    #: The contact's time constant in time steps: MuJoCo's stiffest stable choice (it clamps a
+    #: smaller one to 2 dt). With a time constant fixed while dt shrinks, contact drops came
+    #: back (1167 in 20 s on surov2015 at dt = 0.0625 ms with 0.5 ms); with 2 dt, none at any
+    #: step from 1 ms to 0.0625 ms (model README, "Time step and convergence").
+    TIME_CONSTANT_STEPS = 2.0
+
+    @classmethod
+    def for_timestep(cls, timestep: float, **overrides: Any) -> ContactSettings:
+        """The package's contact settings at ``timestep`` [s]: solref's time constant
+        :attr:`TIME_CONSTANT_STEPS` steps, everything else the defaults (or ``overrides``)."""
+        if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and timestep > 0):
+            raise UserInputError(f"timestep: must be positive seconds, got {timestep!r}")
+        solref = (cls.TIME_CONSTANT_STEPS * float(timestep), 1.0)
+        return cls(timestep=float(timestep), solref=solref, **overrides)
+
+    def apply(self, model: Any) -> Any:
+        """Write these settings into a compiled model of the robot (in place; returned): the
+        time step, integrator, the ball-plate pairs' solref, solimp and sliding friction, and
+        the adaptive impedance's numeric. The model's own file keeps the defaults."""
+        import mujoco
+
+        model.opt.timestep = self.timestep
+        model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{self.integrator.upper()}")
+        if model.npair:
+            model.pair_solref[:] = self.solref
+            model.pair_solimp[:, :3] = self.solimp
+            model.pair_friction[:, :2] = self.friction
+        names = {model.numeric(i).name for i in range(model.nnumeric)}
+        if "butterfly_impedance" in names:
+            model.numeric("butterfly_impedance").data[:] = [
+                float(self.adaptive),
+                self.impedance_safety,
+                self.impedance_floor,
+            ]
+        return model
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))

@@ -94,7 +94,7 @@ IMPULSE_COLUMNS = ("impulse.ball", "impulse.ball_angle", "impulse.plates", "impu
 CAMERA_FIELDS = ("rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout")
 CAMERA_COLUMNS = tuple(f"camera.{name}" for name in CAMERA_FIELDS)
 _BATCH_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS)
-_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera")
+_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep")
 _MAX_EPISODES = 10_000_000
 
 
@@ -185,6 +185,15 @@ class CampaignSpec:
 
     def nominal(self) -> RobotParams:
         return robot_params(self.base.get("robot", "report"))
+
+    def timestep(self) -> float | None:
+        """MuJoCo's time step [s] from ``[base] timestep`` (None: the model's own, 0.25 ms)."""
+        value = self.base.get("timestep")
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 0.01:
+            raise UserInputError(f"[base] timestep: seconds in (0, 0.01], got {value!r}")
+        return float(value)
 
     def config(self) -> EpisodeConfig:
         """The episodes' :class:`EpisodeConfig` from ``[base]``."""

@@ -75,7 +75,8 @@ def run_chunk(
     if spec.sensing == "camera-model":
         columns.update(_camera_columns(spec, chunk, controller, plant, states, seeds))
         return columns
-    result = run_sweep(plant, load_model(plant), controller, states, spec.config(),
+    model = load_model(plant, timestep=spec.timestep())
+    result = run_sweep(plant, model, controller, states, spec.config(),
                        batch_size=index.size, nthread=1, progress=progress,
                        perturbation=perturbation(spec, index, seeds))  # fmt: skip
     sweep = result.columns()
@@ -117,7 +118,7 @@ def _camera_columns(spec, chunk, controller, plant, states, seeds) -> dict[str, 
     from butterfly_mj.studies.episodes import SensorSettings, sensing_controller
 
     config, nominal = spec.config(), spec.nominal()
-    sim = ButterflyMujoco(plant, load_model(plant))
+    sim = ButterflyMujoco(plant, load_model(plant, timestep=spec.timestep()))
     sensor = SensorSettings(sensor="camera-model")
     rows: dict[str, list] = {name: [] for name in METRICS}
     for i, x0, seed in zip(chunk.index.tolist(), states, seeds.tolist(), strict=True):

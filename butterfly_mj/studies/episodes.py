@@ -148,10 +148,12 @@ def run_mujoco_episode(
     video: VideoSettings | None = None,
     progress: Callable[[int], None] | None = None,
     metadata: dict[str, Any] | None = None,
+    timestep: float | None = None,
 ) -> tuple[dict[str, Any], EpisodeLog]:
-    """Run one episode (see the module docstring)."""
+    """Run one episode (see the module docstring) at MuJoCo time step ``timestep`` [s] (None:
+    the model's own)."""
     sensor = sensor or SensorSettings()
-    sim = ButterflyMujoco.from_params(params)
+    sim = ButterflyMujoco.from_params(params, timestep=timestep)
     x0 = start_state(orbit, start)
     if camera is None:
         camera = with_calibration(CameraModel(seed=config.seed), sensor.camera_calibration)
@@ -182,7 +184,8 @@ def run_mujoco_episode(
                 frame_interval_s=1.0 / video.fps, **run,
             )  # fmt: skip
         frames = writer.frames
-    summary = {**log.summary(), "start": start, "orbit": meta["orbit"], "sensor": sensor.sensor}
+    summary = {**log.summary(), "start": start, "orbit": meta["orbit"], "sensor": sensor.sensor,
+               "timestep_s": float(sim.model.opt.timestep)}  # fmt: skip
     if sensor.sensor != "state":
         settle = int(min(1.0, config.duration / 2) * config.control_rate)
         summary.update(wrapped.statistics(settle_steps=settle))

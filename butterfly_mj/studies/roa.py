@@ -114,16 +114,21 @@ def sweep(
     )
 
 
-def roa_spec(points: int, config: EpisodeConfig, chunks: int = 1) -> CampaignSpec:
+def roa_spec(
+    points: int, config: EpisodeConfig, chunks: int = 1, timestep: float | None = None
+) -> CampaignSpec:
     """The ``roa-report`` campaign on the report's grid with ``points`` per range (the shipped
-    spec for 11) and ``config``'s episode settings, cut into ``chunks`` equal chunks."""
+    spec for 11) and ``config``'s episode settings, cut into ``chunks`` equal chunks, at MuJoCo
+    time step ``timestep`` [s] (None: the model's own)."""
     grid = report_grid(points)
     axes = {name: sorted(set(grid[:, j].tolist()))
             for name, j in (("phi0", 1), ("theta0", 0), ("dphi0", 3), ("dtheta0", 2))}  # fmt: skip
     base = {k: v for k, v in dataclasses.asdict(config).items() if v is not None}
     lines = ["[campaign]", 'name = "roa-report"', f"seed = {config.seed}",
              f"chunk_size = {-(-grid.shape[0] // max(1, chunks))}", "[base]", 'start = "rest"',
-             *(f"{k} = {v!r}" for k, v in base.items()), "[[axes]]", 'kind = "grid"',
+             *(f"{k} = {v!r}" for k, v in base.items()),
+             *([f"timestep = {timestep!r}"] if timestep is not None else []),
+             "[[axes]]", 'kind = "grid"',
              *(f"{k} = {v!r}" for k, v in axes.items())]  # fmt: skip
     return spec_from_text("\n".join(lines) + "\n", "roa")
 
@@ -144,10 +149,10 @@ def campaign_sweep(
     starts on one MuJoCo thread (few, large batches: the Python work of a batched step is shared
     by more episodes), gathered in memory. The same decisions as :func:`sweep` of the grid."""
     workers = workers or os.cpu_count() or 1
-    spec = roa_spec(points, config, chunks=workers)
+    dt = float(model.opt.timestep)
+    spec = roa_spec(points, config, chunks=workers, timestep=dt)
     columns = run_in_memory(spec, controller, plant=params, workers=workers, progress=progress)
     states = np.column_stack([columns[f"start_{k}"] for k in ("theta", "phi", "dtheta", "dphi")])
-    dt = float(model.opt.timestep)
     fields = {f.name for f in dataclasses.fields(SweepResult)} - {"states", "physics_steps"}
     return ROAResult(SweepResult(
         states=states, physics_steps=int(round(np.sum(columns["end_time_s"]) / dt)),
@@ -208,6 +213,7 @@ def roa_report(
         "grid": {"points": points, "phi0": sorted(set(states[:, 1].round(6).tolist()))},
         "orbit": orbit.describe(),
         "gains_source": getattr(controller, "source", None),
+        "timestep_s": float(model.opt.timestep),
     }
 
     def log(out: Outputs, stem) -> None:

@@ -69,6 +69,16 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
+def _sim(params: RobotParams, timestep: float | None, **variant: Any) -> ButterflyMujoco:
+    """The simulation of a scenario at ``timestep`` [s] (None: the model's own)."""
+    return ButterflyMujoco.from_params(params, timestep=timestep, **variant)
+
+
+def _drops(counts: Array) -> int:
+    """Physics steps that ended with fewer than the two ball-plate contacts."""
+    return int(np.sum(np.asarray(counts) < 2))
+
+
 def _run(sim: ButterflyMujoco, n_steps: int, torque=None) -> dict[str, Array]:
     """Step ``n_steps`` times; record the state before each step with the forces of that step."""
     states = np.empty((n_steps, 4))
@@ -87,9 +97,11 @@ def _run(sim: ButterflyMujoco, n_steps: int, torque=None) -> dict[str, Array]:
     return {"states": states, "forces": forces, "slip": slip, "energy": energy, "z": z}
 
 
-def static_rest(params: RobotParams, *, duration: float = 1.0) -> dict[str, Any]:
+def static_rest(
+    params: RobotParams, *, duration: float = 1.0, timestep: float | None = None
+) -> dict[str, Any]:
     """Ball at rest on the top waist of locked plates."""
-    sim = ButterflyMujoco.from_params(params, plates_locked=True)
+    sim = _sim(params, timestep, plates_locked=True)
     sim.set_state([0.0, 0.0, 0.0, 0.0])
     n = int(round(duration / sim.model.opt.timestep))
     rec = _run(sim, n)
@@ -98,16 +110,22 @@ def static_rest(params: RobotParams, *, duration: float = 1.0) -> dict[str, Any]
     return {
         "static_Fn_over_mg": float(np.mean(settled) / mg),
         "static_Fn_std_over_mg": float(np.std(settled) / mg),
+        "contact_drops": _drops(rec["forces"][:, 2]),
         "warnings": sim.warnings(),
         "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
     }
 
 
 def free_rolling(
-    params: RobotParams, *, phi0: float = 0.25, duration: float = 2.0, model_kwargs=None
+    params: RobotParams,
+    *,
+    phi0: float = 0.25,
+    duration: float = 2.0,
+    timestep: float | None = None,
+    model_kwargs=None,
 ) -> tuple[dict[str, Any], dict[str, Array]]:
     """Ball released from rest at ``phi0`` on locked plates (see the module docstring)."""
-    sim = ButterflyMujoco.from_params(params, plates_locked=True, **(model_kwargs or {}))
+    sim = _sim(params, timestep, plates_locked=True, **(model_kwargs or {}))
     dt = sim.model.opt.timestep
     n = int(round(duration / dt))
     sim.set_state([0.0, 0.0, 0.0, 0.0])
@@ -129,6 +147,7 @@ def free_rolling(
         "Fn_err_rms_over_mg": float(np.sqrt(np.mean(err**2))),
         "Fn_err_max_over_mg": float(np.max(np.abs(err))),
         "contacts_min": int(np.min(rec["forces"][:, 2])),
+        "contact_drops": _drops(rec["forces"][:, 2]),
         "warnings": sim.warnings(),
         "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
     }
@@ -136,9 +155,11 @@ def free_rolling(
     return summary, rec
 
 
-def glued_pendulum(params: RobotParams, *, duration: float = 10.0) -> dict[str, Any]:
+def glued_pendulum(
+    params: RobotParams, *, duration: float = 10.0, timestep: float | None = None
+) -> dict[str, Any]:
     """Ball welded to the plates; period against the analytic pendulum."""
-    sim = ButterflyMujoco.from_params(params)
+    sim = _sim(params, timestep)
     m, d = sim.model, sim.data
     sim.set_state(INITIAL_STATE)
     # Weld at the current relative pose: eq_data[3:6] and [6:10] are the ball's position and
@@ -179,10 +200,15 @@ def glued_pendulum(params: RobotParams, *, duration: float = 10.0) -> dict[str, 
 
 
 def driven_plates(
-    params: RobotParams, orbit: PeriodicOrbit, *, duration: float = 0.5
+    params: RobotParams,
+    orbit: PeriodicOrbit,
+    *,
+    duration: float = 0.5,
+    timestep: float | None = None,
 ) -> dict[str, Any]:
-    """The orbit's invariance torque applied open loop to both models from the orbit's start."""
-    sim = ButterflyMujoco.from_params(params)
+    """The orbit's invariance torque applied open loop to both models from the orbit's start:
+    phi against the analytic model, contact drops, F_n against the multiplier."""
+    sim = _sim(params, timestep)
     dt = sim.model.opt.timestep
     n = int(round(duration / dt))
     x0 = orbit.state(np.array(orbit.phi0))
@@ -198,20 +224,30 @@ def driven_plates(
     ref = simulate_generalized(
         gen, x0, duration - dt, torque=held, t_eval=t, rtol=1e-10, atol=1e-12
     )
+    multiplier, _ = contact_forces(ExcessiveModel(params), rec["states"], u)
+    err = (rec["forces"][:, 0] - multiplier) / (params.m * params.g)
     return {
         "driven_phi_err_max_rad": float(np.max(np.abs(rec["states"][:, 1] - ref.states[:, 1]))),
         "driven_Fn_min_N": float(np.min(rec["forces"][:, 0])),
+        "contact_drops": _drops(rec["forces"][:, 2]),
+        "Fn_err_rms_over_mg": float(np.sqrt(np.mean(err**2))),
+        "Fn_err_max_over_mg": float(np.max(np.abs(err))),
         "warnings": sim.warnings(),
         "ball_z_max_m": float(np.max(np.abs(rec["z"]))),
     }
 
 
 def fast_closed_loop(
-    params: RobotParams, orbit: PeriodicOrbit, controller, *, duration: float = 60.0
+    params: RobotParams,
+    orbit: PeriodicOrbit,
+    controller,
+    *,
+    duration: float = 60.0,
+    timestep: float | None = None,
 ) -> dict[str, Any]:
     """Closed loop on a fast orbit (surov2015) from the orbit and from rest: contact drops
     counted at every physics step, MuJoCo's F_n against the multiplier, transverse norms."""
-    sim = ButterflyMujoco.from_params(params)
+    sim = _sim(params, timestep)
     mg = params.m * params.g
     drops, errors, norms = 0, [], {}
     for start, x0 in (("orbit", orbit.state(np.array(orbit.phi0))), ("rest", np.zeros(4))):
@@ -237,25 +273,40 @@ def fast_closed_loop(
 
 
 def driven_fast(
-    params: RobotParams, orbit: PeriodicOrbit, *, window: float = 0.1, windows: int = 12
+    params: RobotParams,
+    orbit: PeriodicOrbit,
+    *,
+    window: float = 0.1,
+    windows: int = 12,
+    timestep: float | None = None,
 ) -> dict[str, Any]:
     """Plates driven along the orbit's theta(t) in both models from the orbit's state, in short
     windows spread over one period (the ball is unstable under prescribed plates, so errors are
-    compared over ``window`` seconds, re-anchored at each start)."""
-    sim = ButterflyMujoco.from_params(params)
+    compared over ``window`` seconds, re-anchored at each start); contact drops at every step,
+    MuJoCo's F_n against the multiplier of the same states and torques."""
+    sim = _sim(params, timestep)
     model = GeneralizedModel(params)
-    worst, track = 0.0, 0.0
+    excessive = ExcessiveModel(params)
+    worst, track, drops, errors = 0.0, 0.0, 0, []
     for t0 in np.linspace(0.0, orbit.period, windows, endpoint=False):
         x0 = orbit.state(orbit.phi_of_time(t0))
         rec = run_driven(sim, orbit.plate_motion, x0, window, t0=t0)
         ref = simulate_prescribed(model, orbit.plate_motion, x0[1], x0[3], rec["t"])
         worst = max(worst, float(np.max(np.abs(rec["state"][:, 1] - ref[:, 1]))))
         track = max(track, float(np.max(np.abs(rec["theta_error"]))))
+        drops += _drops(rec["contacts"])
+        multiplier, _ = contact_forces(excessive, rec["state"], rec["torque"])
+        errors.append((rec["Fn"] - multiplier) / (params.m * params.g))
+    err = np.concatenate(errors)
     return {"driven_fast_phi_err_max_rad": worst, "driven_fast_theta_track_max_rad": track,
+            "contact_drops": drops, "Fn_err_rms_over_mg": float(np.sqrt(np.mean(err**2))),
+            "Fn_err_max_over_mg": float(np.max(np.abs(err))),
             "warnings": sim.warnings()}  # fmt: skip
 
 
-def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
+def step_rate(
+    params: RobotParams, *, steps: int = 20000, timestep: float | None = None
+) -> dict[str, float]:
     """Steps per second on one thread at the model's dt, the ball rocking on locked plates.
 
     ``steps_per_second`` counts mj_step alone (timed around each call, so the contacts stay
@@ -264,7 +315,7 @@ def step_rate(params: RobotParams, *, steps: int = 20000) -> dict[str, float]:
     ended in contact (from phi = 0.25 rad the ball rocks in contact throughout; from 1 rad, the
     start once used here, it left the plates after 767 steps and the rate was a falling ball's).
     """
-    sim = ButterflyMujoco.from_params(params, plates_locked=True)
+    sim = _sim(params, timestep, plates_locked=True)
     sim.set_state([0.0, 0.25, 0.0, 0.0])
     m, d = sim.model, sim.data
     in_step, in_contact = 0.0, 0
@@ -297,16 +348,19 @@ def validate(
     orbit: PeriodicOrbit | None = None,
     *,
     fast: tuple[PeriodicOrbit, Any] | None = None,
+    timestep: float | None = None,
 ) -> tuple[dict[str, Any], dict]:
-    """All scenarios; returns the JSON summary and the rolling run (for plots). ``fast`` is a
-    fast orbit (surov2015) with its controller, for the closed loop at speed."""
+    """All scenarios at ``timestep`` [s] (None: the model's own, 0.25 ms); returns the JSON
+    summary and the rolling run (for plots). ``fast`` is a fast orbit (surov2015) with its
+    controller, for the closed loop at speed."""
     orbit = orbit or default_orbit(params)
-    static = static_rest(params)
-    rolling, rec = free_rolling(params)
-    rolling_fast, _ = free_rolling(params, phi0=0.55)
-    glued = glued_pendulum(params)
-    driven = driven_plates(params, orbit)
-    rate = step_rate(params)
+    dt = {"timestep": timestep}
+    static = static_rest(params, **dt)
+    rolling, rec = free_rolling(params, **dt)
+    rolling_fast, _ = free_rolling(params, phi0=0.55, **dt)
+    glued = glued_pendulum(params, **dt)
+    driven = driven_plates(params, orbit, **dt)
+    rate = step_rate(params, **dt)
     parts = [static, rolling, rolling_fast, glued, driven]
     details = {"static": static, "rolling": rolling, "rolling_0.55": rolling_fast,
                "glued": glued, "driven": driven}  # fmt: skip
@@ -322,11 +376,17 @@ def validate(
         "locked_fast_phi_err_max_rad": max(
             rolling["phi_err_max_rad"], rolling_fast["phi_err_max_rad"]
         ),
+        "contact_drops_locked": static["contact_drops"]
+        + rolling["contact_drops"]
+        + rolling_fast["contact_drops"],
+        "contact_drops_driven": driven["contact_drops"],
+        "driven_Fn_err_rms_over_mg": driven["Fn_err_rms_over_mg"],
+        "driven_Fn_err_max_over_mg": driven["Fn_err_max_over_mg"],
     }
     if fast is not None:
         fast_orbit, fast_controller = fast
-        closed = fast_closed_loop(params, fast_orbit, fast_controller)
-        drive = driven_fast(params, fast_orbit)
+        closed = fast_closed_loop(params, fast_orbit, fast_controller, **dt)
+        drive = driven_fast(params, fast_orbit, **dt)
         parts += [closed, drive]
         details.update(fast_closed_loop=closed, driven_fast=drive)
         summary.update(
@@ -341,6 +401,10 @@ def validate(
             }
         )
         summary["driven_fast_phi_err_max_rad"] = drive["driven_fast_phi_err_max_rad"]
+        summary["contact_drops_driven"] += drive["contact_drops"]
+        summary["driven_fast_Fn_err_rms_over_mg"] = drive["Fn_err_rms_over_mg"]
+        summary["driven_fast_Fn_err_max_over_mg"] = drive["Fn_err_max_over_mg"]
+        summary["fast_orbit_phidot_max"] = fast_orbit.phidot_max
     summary.update(
         warnings=int(sum(p["warnings"] for p in parts)),
         ball_z_max_m=float(max(p.get("ball_z_max_m", 0.0) for p in parts)),
@@ -348,7 +412,13 @@ def validate(
         steps_per_second_with_box_update=rate["steps_per_second_with_box_update"],
         step_rate_contact_fraction=rate["contact_fraction"],
         details=details,
-        contact=dataclasses.asdict(ContactSettings()),
+        timestep_s=float(timestep if timestep is not None else ContactSettings().timestep),
+        contact=dataclasses.asdict(
+            ContactSettings() if timestep is None else ContactSettings.for_timestep(timestep)
+        ),
+        # MuJoCo's soft contact cannot hold the ball where the multiplier is below the
+        # impedance floor times m g: a lost contact there is no physical verdict.
+        contact_trust_floor_over_mg=ContactSettings().impedance_floor,
         mujoco_version=mujoco.__version__,
         params=params.to_dict(),
     )
@@ -372,9 +442,14 @@ def plot_rolling(rec: dict, mg: float):
 
 
 def validate_report(
-    params: RobotParams, orbit: PeriodicOrbit | None = None, *, fast: tuple | None = None
+    params: RobotParams,
+    orbit: PeriodicOrbit | None = None,
+    *,
+    fast: tuple | None = None,
+    timestep: float | None = None,
 ) -> Report:
-    """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``: see :func:`validate`)."""
-    summary, rec = validate(params, orbit, fast=fast)
+    """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``, ``timestep``: see
+    :func:`validate`)."""
+    summary, rec = validate(params, orbit, fast=fast, timestep=timestep)
     figure = lambda: plot_rolling(rec, params.m * params.g)  # noqa: E731
     return Report("validate-mujoco", summary, {"validate_rolling.png": figure})

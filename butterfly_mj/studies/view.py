@@ -38,6 +38,7 @@ def view_report(
     start: str = "orbit",
     control_rate: float = 1000.0,
     duration: float | None = None,
+    timestep: float | None = None,
 ) -> Report:
     """Open the viewer on the closed loop (``controller`` None: the motor gives no torque)
     and report what ran (:func:`butterfly_mj.mujoco.viewer.run_viewer`)."""
@@ -46,7 +47,7 @@ def view_report(
     why = display_problem()
     if why:
         raise UserInputError(f"display: {why}")
-    sim = ButterflyMujoco.from_params(params)
+    sim = ButterflyMujoco.from_params(params, timestep=timestep)
     x0 = start_state(orbit, start)
     law = controller if controller is not None else (lambda x: 0.0)
     summary: dict[str, Any] = run_viewer(

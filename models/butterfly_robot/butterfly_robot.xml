@@ -59,7 +59,7 @@
          delta(v) = c0 + sum a_k cos kv + b_k sin kv, r(v) = delta(v) [sin v, cos v] -->
     <numeric name="butterfly_rim" data="0.1095 2.0 0.0 -0.0405 0.0 0.0"/>
     <!-- read by butterfly_mj.mujoco.contact.impedance: adaptive (0/1), safety, floor -->
-    <numeric name="butterfly_impedance" data="1 1.5 0.2"/>
+    <numeric name="butterfly_impedance" data="1 1.5 0.03"/>
   </custom>
 
   <equality>
