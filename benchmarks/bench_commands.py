@@ -45,6 +45,51 @@ def _episode_floor(env: dict[str, str], cwd: str) -> tuple[float, float]:
     return start, _bare_step_cpu(sim, ctrl.controller, duration=30.0)
 
 
+def _paired(a: list[str], b: list[str], env, cwd, pairs: int) -> list[tuple[float, float]]:
+    """(wall A, wall B) of ``pairs`` runs in turn, A B A B (the ratio holds when the shared
+    machine's speed drifts)."""
+    return [(_timed(a, env, cwd)[0], _timed(b, env, cwd)[0]) for _ in range(pairs)]
+
+
+def timestep_rows(env: dict[str, str], cwd: str) -> list[tuple[str, str]]:
+    """episode --duration 30 (designed) and roa at the auto time step against 0.25 ms, in the
+    same run, warm cache; and the episode's set-up (wall less its loop) against a bare import."""
+    rows = []
+    ep_json = str(Path(cwd) / "ep_ts.json")
+    episode = [*CLI, "episode", "--duration", "30", "--no-progress", "--json", ep_json]
+    fixed = ["--timestep", "0.00025"]
+    _timed(episode, env, cwd)  # warm the cache (orbit, gains, model)
+    pairs = _paired(episode, [*episode, *fixed], env, cwd, 3)
+    ratio = np.median([b / a for a, b in pairs])
+    rows.append((
+        "episode --duration 30 (designed): --timestep auto (1 ms) against 0.00025, warm",
+        f"median {np.median([a for a, _ in pairs]):.2f} s against"
+        f" {np.median([b for _, b in pairs]):.2f} s wall: {ratio:.2f}x faster",
+    ))  # fmt: skip
+    imports = [sys.executable, "-c", "import numpy, mujoco, scipy.interpolate"]
+    setup, bare = [], []
+    for _ in range(5):
+        wall, _ = _timed(episode, env, cwd)
+        summary = __import__("json").loads(Path(ep_json).read_text())
+        setup.append(wall - 30.0 / summary["realtime_factor"])  # less the episode's own loop
+        bare.append(_timed(imports, env, cwd)[0])
+    rows.append((
+        "set-up of a warm episode (wall less its loop) against python -c 'import numpy,"
+        " mujoco, scipy.interpolate', in turn",
+        f"median {np.median(setup):.2f} s against {np.median(bare):.2f} s:"
+        f" {np.median(np.array(setup) / np.array(bare)):.2f}x",
+    ))  # fmt: skip
+    roa = [*CLI, "roa", "--no-progress", "--workers", "2"]
+    _timed(roa, env, cwd)
+    pairs = _paired(roa, [*roa, *fixed], env, cwd, 1)
+    rows.append((
+        "roa (6655 starts, 10 s each, 2 workers): --timestep auto (1 ms) against 0.00025, warm",
+        f"{pairs[0][0]:.1f} s against {pairs[0][1]:.1f} s wall:"
+        f" {pairs[0][1] / pairs[0][0]:.2f}x faster",
+    ))  # fmt: skip
+    return rows
+
+
 def run() -> list[tuple[str, str]]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="butterfly-mj-bench-") as tmp:
@@ -87,4 +132,5 @@ def run() -> list[tuple[str, str]]:
                     f"{imports:.2f} s + {physics:.2f} s CPU = {imports + physics:.2f} s; the"
                     f" warm command is {warm[1] / (imports + physics):.2f}x it",
                 ))  # fmt: skip
+        rows += timestep_rows(env, tmp)
     return rows

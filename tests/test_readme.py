@@ -57,13 +57,23 @@ def _commands():
 
 
 def test_the_python_example_runs(tmp_path, monkeypatch, capsys):
-    (code,) = [body for lang, body in BLOCKS if lang == "python"]
+    code = [body for lang, body in BLOCKS if lang == "python"][0]
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("exponentially stable")
     assert out[1] == "attracted 0"
     assert out[2] == "True"
+
+
+def test_the_stock_mujoco_example_rolls_the_ball(monkeypatch):
+    """The README's plain-MuJoCo snippet, run from the repository root: after its nstep the
+    ball still touches both plates (MuJoCo alone stepped the rim contact)."""
+    (code,) = [body for lang, body in BLOCKS if lang == "python" and "nstep" in body]
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    names: dict = {}
+    exec(compile(code, "README.md", "exec"), names)
+    assert names["data"].ncon == 2 and names["data"].time == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize(("command", "comment"), list(_commands()))

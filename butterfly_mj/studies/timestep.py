@@ -21,7 +21,7 @@ from butterfly_mj.planning.orbit import PeriodicOrbit
 __all__ = ["CANDIDATES", "TURN_PER_STEP", "contact_turn_rate", "auto_timestep"]
 
 CANDIDATES = (0.001, 0.0005, 0.00025, 0.000125)  # [s]
-TURN_PER_STEP = 2.5e-3  # [rad]
+TURN_PER_STEP = 6e-3  # [rad]
 
 
 def contact_turn_rate(orbit: PeriodicOrbit, n: int = 2000) -> float:

@@ -31,6 +31,25 @@ def test_the_ntnu_robot_meets_the_same_bars(tmp_path):
     _assert_the_bars(v)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["report", "ntnu"])
+@pytest.mark.parametrize("fraction", [2, 4])
+def test_the_bars_hold_at_half_and_a_quarter_of_the_auto_step(tmp_path, robot, fraction):
+    """The contact settings follow the step (solref 2 dt): refining the auto step keeps every
+    bar (a fixed time constant brought contact drops back at a quarter of the step)."""
+    from butterfly_mj.api import plan
+    from butterfly_mj.model.robots import ROBOT_ORBITS, robot_params
+    from butterfly_mj.studies.timestep import auto_timestep
+
+    auto = auto_timestep(plan(robot_params(robot), ROBOT_ORBITS[robot][1]))
+    out = tmp_path / "v.json"
+    argv = ["validate-mujoco", "--robot", robot, "--timestep", str(auto / fraction)]
+    assert main([*argv, "--json", str(out)]) == 0
+    v = json.loads(out.read_text())
+    assert v["timestep_s"] == pytest.approx(auto / fraction)
+    _assert_the_bars(v)
+
+
 def _assert_the_bars(v):
     assert abs(v["static_Fn_over_mg"] - 1) <= 0.01
     assert v["energy_loss_per_s"] <= 0.005
@@ -50,3 +69,6 @@ def _assert_the_bars(v):
     assert max(v["transverse_norm_last_period_fast"].values()) <= 0.01
     assert v["driven_fast_phi_err_max_rad"] <= 0.01
     assert v["locked_fast_phi_err_max_rad"] <= 0.01
+    # Every check counts its drops (the engine contact, issue "rim contact inside MuJoCo").
+    assert v["contact_drops_locked"] == 0 and v["contact_drops_driven"] == 0
+    assert v["driven_Fn_err_rms_over_mg"] <= 0.005 and v["driven_fast_Fn_err_rms_over_mg"] <= 0.01
