@@ -163,6 +163,19 @@ def from_args(cls: Any, args: argparse.Namespace, **changes: Any) -> Any:
 # argparse types beyond a field's kind: refused at parse time, the message naming the flag.
 
 
+def timestep(text: str) -> str | float:
+    """An argparse type for --timestep: ``auto`` or seconds in (0, 0.01]."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or seconds, got {text!r}") from None
+    if not (0 < value <= 0.01):
+        raise argparse.ArgumentTypeError(f"must lie in (0, 0.01] s, got {text}")
+    return value
+
+
 def size(text: str) -> tuple[int, int]:
     """An argparse type for an image size WIDTHxHEIGHT, 16x16 to 1280x960 px."""
     try:

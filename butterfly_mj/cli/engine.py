@@ -6,17 +6,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from butterfly_mj.cli import options
 from butterfly_mj.cli.analytic import add_control, synthesize_from
-from butterfly_mj.cli.options import (
-    add_outputs,
-    add_timestep,
-    add_vhc,
-    command,
-    deliver,
-    orbit_spec,
-    params_from,
-    timestep_for,
-)
+from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
 from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
 from butterfly_mj.io import Outputs, Report
 
@@ -61,9 +53,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     orbit = fast_spec.plan(params)  # the closed-loop and driven orbit, and the auto step's
     if not args.no_fast:  # the fast regime under its sampled-data gains
         fast = (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
-    timestep = timestep_for(args, orbit)
     report = validate_report(params, OrbitSpec(slow_name).plan(params), fast=fast,
-                             timestep=timestep)  # fmt: skip
+                             timestep=options.timestep_for(args, orbit))  # fmt: skip
     report.summary["fast_orbit"] = fast_spec.vhc
     return deliver(args, report)
 
@@ -115,7 +106,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
             report = episode_report(
                 params, orbit, ctrl, config, start=args.start, sensor=sensor, camera=camera,
                 video=video if args.video else None, progress=bar.update,
-                metadata={"gains_source": ctrl.source}, timestep=timestep_for(args, orbit),
+                metadata={"gains_source": ctrl.source}, timestep=options.timestep_for(args, orbit),
             )  # fmt: skip
         report.summary.update({"video": str(args.video)} if args.video else {})
         return deliver(args, report, out=out)
@@ -131,7 +122,7 @@ def cmd_crossval(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.crossval import crossval_report
 
     params, config, orbit, ctrl = _setup(args)
-    sim = ButterflyMujoco.from_params(params, timestep=timestep_for(args, orbit))
+    sim = ButterflyMujoco.from_params(params, timestep=options.timestep_for(args, orbit))
     report = crossval_report(sim, ctrl, orbit, periods=args.periods, config=config)
     report.summary["timestep_s"] = float(sim.model.opt.timestep)
     return deliver(args, report)
@@ -147,7 +138,7 @@ def cmd_roa(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.roa import roa_report
 
     params, config, orbit, ctrl = _setup(args)
-    model = load_model(params, timestep=timestep_for(args, orbit))
+    model = load_model(params, timestep=options.timestep_for(args, orbit))
     steps = 5 * args.points**3 * config.duration / model.opt.timestep
     with _bar(args, steps, "roa", unit="ep-step") as bar:
         report = roa_report(params, model, ctrl, orbit, points=args.points, config=config,
@@ -184,19 +175,17 @@ def cmd_view(args: argparse.Namespace) -> int:
     controller (--controller none: no torque), from the orbit or from rest; the planned orbit is
     drawn as the ball's path. Space pauses, backspace resets; close the window to end (or
     --duration). Needs a display: without one it says so and exits 2."""
-    from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.studies.view import view_report
 
     params = params_from(args)
-    config = EpisodeConfig(control_rate=args.control_rate)  # validated before any work
     if args.controller == "lqr":
         orbit, result = synthesize_from(args, params)
         controller = result.controller
     else:
-        orbit, controller = orbit_spec(args).plan(params), None
-    report = view_report(params, orbit, controller, start=args.start,
-                         control_rate=config.control_rate, duration=args.duration,
-                         timestep=timestep_for(args, orbit))  # fmt: skip
+        orbit, controller = options.orbit_spec(args).plan(params), None
+    dt = options.timestep_for(args, orbit)
+    report = view_report(params, orbit, controller, start=args.start, duration=args.duration,
+                         control_rate=args.control_rate, timestep=dt)  # fmt: skip
     return deliver(args, report)
 
 
@@ -235,7 +224,7 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
     add_vhc(p)
     add_control(p, q_default=MUJOCO_Q, rate=False)
     add_episode(p, *episode, **defaults)
-    add_timestep(p)
+    options.add_timestep(p)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -256,7 +245,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-fast", action="store_true", help="skip the fast regime (surov2015)")
     add_options(p.add_argument_group("fast-regime orbit (default: surov2015; ntnu's own VHC for"
                                      " --robot ntnu)"), OrbitSpec, vhc=None)  # fmt: skip
-    add_timestep(p)
+    options.add_timestep(p)
     add_outputs(p)
     p = command(sub, "episode", cmd_episode)
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
@@ -289,12 +278,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_vhc(p)
     add_control(p, q_default=MUJOCO_Q, rate=False)
     add_options(p.add_argument_group("episode"), EpisodeConfig, ["control_rate"])
-    add_timestep(p)
+    options.add_timestep(p)
     add_outputs(p, plot=False)
     p = command(sub, "demo", cmd_demo)
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip
-    add_timestep(p)
+    options.add_timestep(p)
     add_outputs(p, plot=False)
     for name, func, nargs in (("replay", cmd_replay, 1), ("fit", cmd_fit, "+")):
         p = command(sub, name, func)

@@ -10,16 +10,8 @@ from collections.abc import Callable
 from butterfly_mj.fields import add_options, from_args, log_stem, out_dir, out_file
 from butterfly_mj.io import Outputs, Report
 
-__all__ = [
-    "command",
-    "add_outputs",
-    "add_vhc",
-    "add_timestep",
-    "timestep_for",
-    "orbit_spec",
-    "params_from",
-    "deliver",
-]
+__all__ = ["command", "add_outputs", "add_vhc", "add_timestep", "timestep_for", "orbit_spec",
+           "params_from", "deliver"]  # fmt: skip
 
 
 def command(
@@ -70,34 +62,19 @@ def add_vhc(p: argparse.ArgumentParser) -> None:
     add_options(p.add_argument_group("orbit"), OrbitSpec)
 
 
-def _timestep(text: str) -> str | float:
-    """argparse type of --timestep: ``auto`` or seconds in (0, 0.01]."""
-    if text.strip().lower() == "auto":
-        return "auto"
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or seconds, got {text!r}") from None
-    if not (0 < value <= 0.01):
-        raise argparse.ArgumentTypeError(f"must lie in (0, 0.01] s, got {text}")
-    return value
-
-
 def add_timestep(p: argparse.ArgumentParser) -> None:
-    """--timestep auto|SECONDS: MuJoCo's physics step."""
-    p.add_argument(
-        "--timestep", type=_timestep, default="auto", metavar="auto|SECONDS",
-        help="MuJoCo's time step: auto (default) is the largest of 1, 0.5, 0.25, 0.125 ms that"
-        " the orbit's contact-turning rate allows (model README, 'Time step'); or seconds, e.g."
-        " 0.00025",
-    )  # fmt: skip
+    """--timestep auto|SECONDS: MuJoCo's physics step (butterfly_mj.studies.timestep)."""
+    from butterfly_mj.fields import timestep
+
+    p.add_argument("--timestep", type=timestep, default="auto", metavar="auto|SECONDS",
+                   help="MuJoCo's time step [s]; auto (default): the largest of 1, 0.5, 0.25,"
+                   " 0.125 ms the orbit allows (model README, 'Time step')")  # fmt: skip
 
 
 def timestep_for(args: argparse.Namespace, orbit) -> float:
-    """The time step [s] of --timestep for ``orbit`` (auto: the orbit's rule)."""
-    from butterfly_mj.studies.timestep import auto_timestep
+    from butterfly_mj.studies.timestep import resolve
 
-    return auto_timestep(orbit) if args.timestep == "auto" else float(args.timestep)
+    return resolve(args.timestep, orbit)
 
 
 def orbit_spec(args: argparse.Namespace):

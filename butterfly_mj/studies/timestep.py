@@ -18,7 +18,7 @@ import numpy as np
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
-__all__ = ["CANDIDATES", "TURN_PER_STEP", "contact_turn_rate", "auto_timestep"]
+__all__ = ["CANDIDATES", "TURN_PER_STEP", "contact_turn_rate", "auto_timestep", "resolve"]
 
 CANDIDATES = (0.001, 0.0005, 0.00025, 0.000125)  # [s]
 TURN_PER_STEP = 6e-3  # [rad]
@@ -41,3 +41,9 @@ def auto_timestep(orbit: PeriodicOrbit) -> float:
         if omega * dt <= TURN_PER_STEP:
             return dt
     return CANDIDATES[-1]
+
+
+def resolve(value: str | float, orbit: PeriodicOrbit) -> float:
+    """The time step [s] of ``--timestep value`` for ``orbit``: ``"auto"`` is
+    :func:`auto_timestep`, a number is taken as it is."""
+    return auto_timestep(orbit) if value == "auto" else float(value)
