@@ -1,9 +1,12 @@
-"""Plates driven along a prescribed motion theta(t) in MuJoCo (a kinematic drive of the hinge).
+"""Plates driven along a prescribed motion theta(t) in MuJoCo, through the plate motor.
 
-Before every physics step the hinge is set to the prescribed angle and rate, and the motor
-applies the torque that gives the plates the prescribed acceleration for the ball's current
-state (the analytic model's inverse dynamics, so the step itself follows theta(t) to second
-order). The ball is free: its motion under the moving plates is MuJoCo's. This is what a log of
+The hinge starts on the prescribed angle and rate; before every physics step the motor applies
+the computed torque: the analytic model's inverse dynamics for the ball's current state and the
+prescribed acceleration plus a stiff, critically damped correction of the angle and rate errors
+(:data:`TRACK_KP`, :data:`TRACK_KD`), so that the plates follow theta(t) to a few microradians
+without the state being overwritten (overwriting it teleported the rim edge by nanometres a
+step, and the ball, riding about 0.15 um deep, hopped). The ball is free: its motion under the
+moving plates is MuJoCo's. This is what a log of
 the real robot's plate angle is replayed with, and how the MuJoCo model is compared with the
 analytic ball equation under the same plate motion
 (:func:`butterfly_mj.model.analytic_sim.simulate_prescribed`).
@@ -31,7 +34,11 @@ from butterfly_mj.model.analytic_sim import PlateMotion
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
-__all__ = ["run_driven"]
+__all__ = ["run_driven", "TRACK_KP", "TRACK_KD"]
+
+#: Tracking gains of the plate drive [1/s^2, 1/s]: a critically damped 200 rad/s loop on
+#: theta - theta(t) (omega dt <= 0.2 at the coarsest step, 1 ms).
+TRACK_KP, TRACK_KD = 200.0**2, 2 * 200.0
 
 Array = NDArray[np.float64]
 
@@ -56,14 +63,17 @@ def run_driven(
     th, dth, ddth = (np.broadcast_to(np.asarray(a, float), t.shape) for a in motion(t))
     x0 = np.asarray(x0, dtype=float)
     sim.set_state([th[0], x0[1], dth[0], x0[3]])
-    hq, hv = sim.hinge_qpos, sim.hinge_dof
-    qpos, qvel, ctrl = sim._qpos, sim._qvel, sim._ctrl
+    hq = sim.hinge_qpos
+    qpos, ctrl = sim._qpos, sim._ctrl
     out = {k: np.empty(n) for k in ("torque", "Fn", "theta_error", "contacts")}
     states = np.empty((n, 4))
     for k in range(n):
-        qpos[hq], qvel[hv] = th[k], dth[k]
         states[k] = x = sim.read_state()
-        ctrl[sim.actuator] = u = float(model.inverse_torque(np.array(x), ddth[k]))
+        # Computed torque through the motor: the prescribed theta'' plus a stiff correction.
+        # (Writing theta and theta' into the state every step instead teleported the rim by up
+        # to 1e-7 m a step against a contact 1.5e-7 m deep, and the ball hopped.)
+        accel = ddth[k] + TRACK_KP * (th[k] - x[0]) + TRACK_KD * (dth[k] - x[2])
+        ctrl[sim.actuator] = u = float(model.inverse_torque(np.array(x), accel))
         sim.update_contact_geometry()
         mujoco.mj_step(sim.model, sim.data)
         fn, _, count = sim.contact_forces()

@@ -1,14 +1,15 @@
 """The MuJoCo time step an orbit needs: ``--timestep auto``.
 
-The rule reads the orbit, not its name. The errors that grow with the step (the ball's phi
-against the analytic model, the closed loop's residual transverse norm, F_n against the
-multiplier) are those of following the contact point as it turns: per physics step the contact
-normal turns in the world by (theta' + kappa s') dt, where kappa is the curvature of the ball
-centre's path in the plate frame and s' its speed along it. The auto step is the largest of
-:data:`CANDIDATES` (halvings of the 1 ms control period, so that a period is a whole number of
-steps) at which the orbit's largest turn per step, Omega_max dt, is at most
-:data:`TURN_PER_STEP`. The bound was set on the measured fidelity table (model README, "Time
-step"): every validate-mujoco bar then holds at the chosen step and at half and a quarter of it.
+The rule reads the orbit, not its name. The errors that grow with the step (the closed loop's
+residual transverse norm above all; phi against the analytic model, F_n against the multiplier)
+are those of following the contact as it turns: the contact normal turns in the world at
+Omega = |theta' + kappa s'| (kappa the curvature of the ball centre's path in the plate frame,
+s' its speed along it). On the fidelity table (model README, "Time step") the residual left by
+the semi-implicit step grew as about 0.25 Omega_max^2 dt (0.27 designed, 0.25 surov2015, 0.22 at
+4 rad/s; 0.15 on the NTNU robot). The auto step is the largest of :data:`CANDIDATES` (halvings of
+the 1 ms control period, so that a period is a whole number of steps) with
+Omega_max^2 dt <= :data:`TURN_BOUND`; every validate-mujoco bar then held at the chosen step and
+at half and a quarter of it.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ import numpy as np
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
-__all__ = ["CANDIDATES", "TURN_PER_STEP", "contact_turn_rate", "auto_timestep", "resolve"]
+__all__ = ["CANDIDATES", "TURN_BOUND", "contact_turn_rate", "auto_timestep", "resolve"]
 
 CANDIDATES = (0.001, 0.0005, 0.00025, 0.000125)  # [s]
-TURN_PER_STEP = 6e-3  # [rad]
+TURN_BOUND = 0.05  # [rad/s]: Omega_max^2 dt
 
 
 def contact_turn_rate(orbit: PeriodicOrbit, n: int = 2000) -> float:
@@ -34,11 +35,11 @@ def contact_turn_rate(orbit: PeriodicOrbit, n: int = 2000) -> float:
 
 
 def auto_timestep(orbit: PeriodicOrbit) -> float:
-    """The largest step of :data:`CANDIDATES` with Omega_max dt <= :data:`TURN_PER_STEP` (the
+    """The largest step of :data:`CANDIDATES` with Omega_max^2 dt <= :data:`TURN_BOUND` (the
     smallest candidate if none)."""
     omega = contact_turn_rate(orbit)
     for dt in CANDIDATES:
-        if omega * dt <= TURN_PER_STEP:
+        if omega * omega * dt <= TURN_BOUND:
             return dt
     return CANDIDATES[-1]
 
