@@ -99,6 +99,7 @@ def campaign_report(out: str | Path) -> Report:
     converge = columns["time_to_converge_s"][attracted]
     summary = {
         "name": manifest["name"],
+        "timestep_s": spec.timestep(),  # None: the model's own (0.25 ms)
         "episodes": int(verdict.size),
         "attracted_fraction": float(attracted.mean()),
         "verdicts": counts,

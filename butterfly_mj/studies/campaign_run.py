@@ -354,7 +354,16 @@ def run_campaign(
         if progress is not None:
             progress(len(columns["episode"]), columns)
     return {"chunks": len(chunks), "chunks_run": len(tasks), "chunks_skipped": len(done),
-            "episodes": spec.size}  # fmt: skip
+            "episodes": spec.size, "timestep_s": _timestep_of(spec, model)}  # fmt: skip
+
+
+def _timestep_of(spec: CampaignSpec, model: str) -> float | None:
+    """MuJoCo's step of the spec's episodes [s] (None for the analytic model)."""
+    if model != "mujoco":
+        return None
+    from butterfly_mj.mujoco.settings import ContactSettings
+
+    return spec.timestep() or ContactSettings().timestep
 
 
 def run_in_memory(

@@ -20,6 +20,7 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.params import RobotParams
+from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.sensing.robot_log import RobotLog
 
 __all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts"]
@@ -137,6 +138,8 @@ def replay(
         },
         "log": log.describe(),
         "params": params.to_dict(),
+        # MuJoCo follows the log's plates at the model's own step (no orbit to choose one by)
+        "timestep_s": ContactSettings().timestep if engine == "mujoco" else None,
     }
 
 
