@@ -185,7 +185,11 @@ def run_mujoco_episode(
             )  # fmt: skip
         frames = writer.frames
     summary = {**log.summary(), "start": start, "orbit": meta["orbit"], "sensor": sensor.sensor,
-               "timestep_s": float(sim.model.opt.timestep)}  # fmt: skip
+               "timestep_s": float(sim.model.opt.timestep),
+               # MuJoCo cannot hold the ball where the multiplier is below this share of m g:
+               # a lost contact there is the soft contact's, not a physical verdict
+               "contact_trust_floor_over_mg": float(sim.model.numeric("butterfly_impedance")
+                                                    .data[2])}  # fmt: skip
     if sensor.sensor != "state":
         settle = int(min(1.0, config.duration / 2) * config.control_rate)
         summary.update(wrapped.statistics(settle_steps=settle))
