@@ -187,15 +187,32 @@ def interrupt_on_signals() -> Iterator[None]:
 
     def interrupt(signum, frame) -> None:
         record_signal(signum)
+        if _in_import(frame):
+            # Raised inside importlib's lock callbacks, the KeyboardInterrupt would be printed
+            # as "Exception ignored" with a traceback and lost: raise it once the import is done.
+            signal.signal(signal.SIGALRM, lambda _s, later: interrupt(signum, later))
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+            return
         raise KeyboardInterrupt()
 
     record_signal(None)
     previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)
     try:
         yield
     finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _in_import(frame) -> bool:
+    """True when ``frame`` or a caller of it is in the import machinery."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 class Outputs:

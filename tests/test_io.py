@@ -49,3 +49,23 @@ def test_without_paths_nothing_is_written(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert Report("demo", {"x": 1.0}, figures={"a.png": _figure}).publish(quiet=True) == []
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_signal_inside_an_import_is_raised_once_the_import_is_done():
+    """A KeyboardInterrupt raised inside importlib's callbacks would be printed and lost: the
+    handler defers it (SIGALRM, 10 ms) when the interrupted frame is in the import machinery."""
+    import signal
+    import time
+    import types
+
+    from butterfly_mj.io import interrupt_on_signals, received_signal
+
+    code = compile("pass", "<frozen importlib._bootstrap>", "exec")
+    in_import = types.SimpleNamespace(f_code=code, f_back=None)
+    with interrupt_on_signals():
+        handler = signal.getsignal(signal.SIGTERM)
+        handler(signal.SIGTERM, in_import)  # not raised here, inside the "import"
+        assert received_signal() == signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt):
+            time.sleep(1.0)  # raised by the deferred alarm, well before the second
+    assert signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None, signal.default_int_handler)
