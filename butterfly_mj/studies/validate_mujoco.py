@@ -355,6 +355,7 @@ def validate(
     controller, for the closed loop at speed."""
     orbit = orbit or default_orbit(params)
     dt = {"timestep": timestep}
+    settings = ContactSettings() if timestep is None else ContactSettings.for_timestep(timestep)
     static = static_rest(params, **dt)
     rolling, rec = free_rolling(params, **dt)
     rolling_fast, _ = free_rolling(params, phi0=0.55, **dt)
@@ -412,13 +413,11 @@ def validate(
         steps_per_second_with_box_update=rate["steps_per_second_with_box_update"],
         step_rate_contact_fraction=rate["contact_fraction"],
         details=details,
-        timestep_s=float(timestep if timestep is not None else ContactSettings().timestep),
-        contact=dataclasses.asdict(
-            ContactSettings() if timestep is None else ContactSettings.for_timestep(timestep)
-        ),
+        timestep_s=settings.timestep,
+        contact=dataclasses.asdict(settings),
         # MuJoCo's soft contact cannot hold the ball where the multiplier is below the
         # impedance floor times m g: a lost contact there is no physical verdict.
-        contact_trust_floor_over_mg=ContactSettings().impedance_floor,
+        contact_trust_floor_over_mg=settings.impedance_floor,
         mujoco_version=mujoco.__version__,
         params=params.to_dict(),
     )
