@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-INFRA = {"errors", "io", "cache", "fields"}
+INFRA = {"errors", "io", "cache", "fields", "outcome"}
 
 #: layer -> the layers it may import (besides itself and the infrastructure)
 ALLOWED = {

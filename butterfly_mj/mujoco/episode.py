@@ -42,7 +42,8 @@ from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.native import period_steps
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.mujoco.termination import REASONS, Termination
+from butterfly_mj.mujoco.termination import Termination
+from butterfly_mj.outcome import REASONS
 
 __all__ = ["Controller", "EpisodeConfig", "run_episode", "termination_for"]
 
@@ -284,6 +285,8 @@ def _make_log(
         "x0": np.asarray(x0, dtype=float).tolist(),
         "mujoco_version": mujoco.__version__,
         "timestep_s": float(sim.model.opt.timestep),
+        "control_period_s": control_substeps(float(sim.model.opt.timestep), config.control_rate)
+        * float(sim.model.opt.timestep),
         "seed": config.seed,
         **(metadata or {}),
     }

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Outputs
 from butterfly_mj.mujoco.termination import Termination
+from butterfly_mj.outcome import Outcome, reason_code
 
 __all__ = ["EpisodeLog", "load_log", "log_paths"]
 
@@ -102,31 +103,41 @@ class EpisodeLog:
         last = self.t >= self.duration_s - window_s - 1e-9
         return float(np.max(np.linalg.norm(self.x_perp[last], axis=1))) if last.any() else None
 
+    def outcome(self) -> Outcome:
+        """The episode's verdict and metrics (a one-row :class:`~butterfly_mj.outcome.Outcome`),
+        by the same recorder as a batched sweep's."""
+        rule = self.termination
+        dt = float(self.metadata["timestep_s"])
+        recorder = rule.recorder(
+            1, end_s=self.duration_s, control_period=float(self.metadata["control_period_s"])
+        )
+        recorder.record([0], self.t, np.linalg.norm(self.x_perp, axis=1)[None],
+                        fn=self.Fn.sum(axis=1)[None], slip=self.slip[None],
+                        torque=self.torque[None],
+                        settled=rule.settled(np.round(self.t / dt)))  # fmt: skip
+        return recorder.finish([reason_code(self.terminated_reason)], [self.duration_s])
+
     def summary(self) -> dict[str, Any]:
         """The JSON summary of ``butterfly-mj episode``."""
-        rule = self.termination
         duration = self.duration_s
-        settled = self.t >= rule.settle_s
-        fn_total = self.Fn.sum(axis=1)
+        row = self.outcome().row()
         laps = (self.state[-1, 1] - self.state[0, 1]) / TWO_PI if self.t.size else 0.0
         wall, cpu = self.wall_time_s, self.cpu_time_s
         out: dict[str, Any] = {
             "duration_s": duration,
             "periods_completed": int(max(0.0, math.floor(laps + 1e-9))),
             "terminated_reason": self.terminated_reason,
-            "verdict": rule.verdict(
-                self.terminated_reason, self.transverse_norm_over(rule.judge_window_s)
-            ),
+            "verdict": row["verdict"],
             "lost_contact": self.contact_drops > 0
             or self.terminated_reason in ("lost_contact", "ball_fell"),
             "contact_drops": self.contact_drops,
-            "Fn_min_N": float(np.min(fn_total[settled])) if settled.any() else None,
+            "Fn_min_N": row["Fn_min_N"],
             "transverse_norm_last_period": self.transverse_norm_over(self.period_s or duration),
             "realtime_factor": duration / wall if wall > 0 else None,
             "steps_per_second": self.physics_steps / wall if wall > 0 else None,
             "cpu_s_per_sim_s": cpu / duration if duration > 0 else None,
-            "slip_speed_max": float(np.max(self.slip)) if self.t.size else None,
-            "torque_peak_Nm": float(np.max(np.abs(self.torque))) if self.t.size else None,
+            "slip_speed_max": row["slip_max"],
+            "torque_peak_Nm": row["torque_peak_Nm"],
             "ball_z_max_m": float(np.max(np.abs(self.ball_z))) if self.t.size else None,
         }
         return out

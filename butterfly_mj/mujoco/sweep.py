@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -33,7 +32,7 @@ from numpy.typing import NDArray
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, termination_for
-from butterfly_mj.mujoco.termination import REASONS, VERDICTS
+from butterfly_mj.outcome import METRICS, Outcome
 
 __all__ = ["SweepResult", "Perturbation", "run_sweep"]
 
@@ -158,40 +157,19 @@ class _Kicks:
 
 
 @dataclasses.dataclass
-class SweepResult:
-    """Outcome per initial state (arrays of length n).
+class SweepResult(Outcome):
+    """The :class:`~butterfly_mj.outcome.Outcome` of each initial state (arrays of length n),
+    with the states and the work done.
 
     Attributes
     ----------
     states : (n, 4) initial states.
-    verdict : (n,) str, one of :data:`~butterfly_mj.mujoco.termination.VERDICTS`.
-    transverse_norm_final : (n,) largest |x_perp| over the judging window (NaN if ended early).
-    time_to_converge_s : (n,) time after which |x_perp| stayed at most the tolerance (NaN if never).
-    Fn_min_N, slip_max, torque_peak_Nm : (n,) over the episode (after settling).
-    end_time_s : (n,) when the episode ended [s].
     physics_steps : int
         Episode-steps really simulated (the sum over episodes).
     """
 
-    states: Array
-    verdict: NDArray[np.str_]
-    transverse_norm_final: Array
-    time_to_converge_s: Array
-    Fn_min_N: Array
-    slip_max: Array
-    torque_peak_Nm: Array
-    end_time_s: Array
-    physics_steps: int
-
-    @property
-    def attracted(self) -> NDArray[np.bool_]:
-        return self.verdict == "attracted"
-
-    def counts(self) -> dict[str, int]:
-        return {v: int(np.sum(self.verdict == v)) for v in VERDICTS}
-
-    def columns(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+    states: Array = dataclasses.field(default_factory=lambda: np.empty((0, 4)))
+    physics_steps: int = 0
 
 
 def run_sweep(
@@ -211,26 +189,18 @@ def run_sweep(
     config = config or EpisodeConfig()
     states = np.asarray(states, dtype=float).reshape(-1, 4)
     n_all = states.shape[0]
-    out = {
-        name: np.full(n_all, np.nan)
-        for name in ("transverse_norm_final", "time_to_converge_s", "Fn_min_N")
-    }
-    out.update(slip_max=np.zeros(n_all), torque_peak_Nm=np.zeros(n_all), end_time_s=np.zeros(n_all))
-    verdict = np.empty(n_all, dtype=object)
-    total_steps = 0
+    parts, total_steps = [], 0
     for start in range(0, n_all, batch_size):
         chunk = slice(start, min(start + batch_size, n_all))
         part, steps = _run_chunk(
             params, model, controller, states[chunk], config, nthread, progress,
             (perturbation or Perturbation()).part(chunk),
         )  # fmt: skip
-        for name, values in part.items():
-            if name == "verdict":
-                verdict[chunk] = values
-            else:
-                out[name][chunk] = values
+        parts.append(part.columns())
         total_steps += steps
-    return SweepResult(states=states, verdict=verdict.astype(str), physics_steps=total_steps, **out)
+    columns = {name: np.concatenate([p[name] for p in parts]) if parts else np.empty(0)
+               for name in METRICS}  # fmt: skip
+    return SweepResult(**columns, states=states, physics_steps=total_steps)
 
 
 def _run_chunk(params, model, controller, states, config, nthread, progress, perturbation):
@@ -241,18 +211,13 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     rule = termination_for(params, dt, config)
     per_control = control_substeps(dt, config.control_rate)
     n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
-    judge_from = config.duration - rule.judge_window_s - 1e-9
+    recorder = rule.recorder(n, end_s=n_ctrl * per_control * dt, control_period=per_control * dt)
     qacc = runner.batch.bind("qacc")
     bv = runner._bv
     mass, gravity_y = params.m, -params.g
     reason = np.zeros(n, dtype=int)
     end = np.full(n, n_ctrl * per_control)
     without = np.zeros(n, dtype=int)
-    worst = np.zeros(n)
-    last_bad = np.zeros(n)
-    fn_min = np.full(n, np.inf)
-    slip_max = np.zeros(n)
-    torque_peak = np.zeros(n)
     alive = np.arange(n)
     limit = config.torque_limit
     limits = perturbation.torque_limit
@@ -292,10 +257,6 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
         u = actuation.applied(u, k, alive)
         if kicks is not None:
             kicks.start(k, alive)
-        norm = np.linalg.norm(x_perp, axis=1)
-        last_bad[alive] = np.where(norm > rule.converge_tol, step * dt, last_bad[alive])
-        if step * dt >= judge_from:
-            worst[alive] = np.maximum(worst[alive], norm)
         runner.ctrl[alive, 0] = u  # the impedance reads the plate's acceleration under it
         runner.update_contact_geometry(alive, impedance=True)
         slip = runner.slip_speeds(alive)
@@ -304,7 +265,7 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             if sub:
                 runner.update_contact_geometry(alive, impedance=False)
             runner.advance(u if sub == 0 else None, alive)
-            if sub == 0 and step >= rule.settle_steps:
+            if sub == 0:
                 # The summed contact force on the ball, solved at the state before the step,
                 # along the outward normal n_out = k x tau of that state's tangent (world); at
                 # each period's first step, as a single episode reads its forces (less an
@@ -314,7 +275,6 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
                 fn = mass * (-ax * ty + (ay - gravity_y) * tx)
                 if kicks is not None and kicks.active.size:
                     fn -= -kicks.qfrc[alive, bv] * ty + kicks.qfrc[alive, bv + 1] * tx
-                fn_min[alive] = np.minimum(fn_min[alive], fn)
             if sub == 0 and kicks is not None:
                 kicks.stop()
             without[alive] = rule.count_without_contact(
@@ -322,9 +282,8 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             )
             longest = np.maximum(longest, without[alive])
         steps_done += alive.size * per_control
-        if step >= rule.settle_steps:
-            slip_max[alive] = np.maximum(slip_max[alive], slip)
-            torque_peak[alive] = np.maximum(torque_peak[alive], np.abs(u))
+        recorder.record(alive, step * dt, np.linalg.norm(x_perp, axis=1), fn=fn, slip=slip,
+                        torque=u, settled=rule.settled(step))  # fmt: skip
         code = rule.reason_code(
             step=step,
             finite=True,
@@ -344,24 +303,4 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             reported += 100
     if progress is not None and reported < n_ctrl:  # the nominal rest: ended episodes are done
         progress((n_ctrl - reported) * per_control * n)
-    verdict = np.array(
-        [
-            REASONS[r] if r else ("attracted" if w <= rule.converge_tol else "not_converged")
-            for r, w in zip(reason, worst, strict=True)
-        ],
-        dtype=object,
-    )
-    finished = reason == 0
-    converged_at = np.where(
-        finished & (verdict == "attracted"), last_bad + dt * per_control, np.nan
-    )
-    part = {
-        "verdict": verdict,
-        "transverse_norm_final": np.where(finished, worst, np.nan),
-        "time_to_converge_s": converged_at,
-        "Fn_min_N": np.where(np.isfinite(fn_min), fn_min, np.nan),
-        "slip_max": slip_max,
-        "torque_peak_Nm": torque_peak,
-        "end_time_s": end * dt,
-    }
-    return part, steps_done
+    return recorder.finish(reason, end * dt), steps_done

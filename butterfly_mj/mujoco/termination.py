@@ -11,9 +11,9 @@ first matching reason in this order, when
 * ``ball_fell`` - the ball centre is below every point the plates can reach.
 
 Contact and slip are not judged during the first ``settle_s``: a state set exactly touching gets
-its contacts on the first steps. An episode that runs to its end is ``attracted`` when the largest
-transverse norm over its last ``judge_window_s`` is at most ``converge_tol``, else
-``not_converged`` (:meth:`Termination.verdict`).
+its contacts on the first steps. The verdict and metrics of an episode (``attracted`` or
+``not_converged`` when it ran to its end, by ``converge_tol`` and ``judge_window_s``) are
+:mod:`butterfly_mj.outcome`'s: :meth:`Termination.recorder`.
 
 >>> rule = Termination.for_robot(0.25, timestep=0.001)
 >>> rule.lost_contact_steps, rule.settle_steps
@@ -32,13 +32,11 @@ from typing import Any
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.xp import SCALAR, VECTOR
+from butterfly_mj.outcome import REASONS, VERDICTS, OutcomeRecorder
 
 __all__ = ["Termination", "REASONS", "VERDICTS", "SCALAR", "VECTOR"]
 
-#: Reason codes (index) of an early end; 0 means the episode goes on.
-REASONS = (None, "diverged", "slip", "lost_contact", "ball_fell")
-#: Every verdict an episode can get.
-VERDICTS = ("attracted", "not_converged", "diverged", "slip", "lost_contact", "ball_fell")
+#: Reason codes, indices into :data:`~butterfly_mj.outcome.REASONS` (0: the episode goes on).
 DIVERGED, SLIP, LOST_CONTACT, BALL_FELL = 1, 2, 3, 4
 
 
@@ -132,14 +130,16 @@ class Termination:
             ),
         )
 
-    def verdict(self, reason: str | None, transverse_norm_last: float | None) -> str:
-        """The verdict of an episode from its end reason and the largest transverse norm over
-        its last ``judge_window_s`` (None when the controller has no transverse coordinates)."""
-        if reason is not None:
-            return reason
-        if transverse_norm_last is not None and transverse_norm_last <= self.converge_tol:
-            return "attracted"
-        return "not_converged"
+    def recorder(self, n: int, *, end_s: float, control_period: float) -> OutcomeRecorder:
+        """The outcome recorder of ``n`` episodes judged by this rule, of nominal length
+        ``end_s`` [s], controlled every ``control_period`` [s]."""
+        return OutcomeRecorder(n, converge_tol=self.converge_tol,
+                               judge_window_s=self.judge_window_s, end_s=end_s,
+                               control_period=control_period)  # fmt: skip
+
+    def settled(self, step: Any) -> Any:
+        """Whether physics step ``step`` (an integer or an array) is past the settling time."""
+        return step >= self.settle_steps
 
     def to_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)

@@ -28,6 +28,7 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import atomic_path
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
+from butterfly_mj.outcome import METRICS, OutcomeRecorder, reason_code
 from butterfly_mj.studies.campaign import (
     ACTUATION_COLUMNS,
     CAMERA_COLUMNS,
@@ -52,9 +53,6 @@ _MUJOCO_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS, *CAMERA_CO
                 "torque_limit")  # fmt: skip
 MODELS = ("mujoco", "analytic")
 MANIFEST = "_manifest.json"  # a leading _: Parquet readers skip it
-#: Per-episode result columns, after the episode number, its chunk, its seed and the axes.
-METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N", "slip_max",
-           "torque_peak_Nm", "end_time_s")  # fmt: skip
 
 
 def run_chunk(
@@ -120,27 +118,12 @@ def _camera_columns(spec, chunk, controller, plant, states, seeds) -> dict[str, 
     config, nominal = spec.config(), spec.nominal()
     sim = ButterflyMujoco(plant, load_model(plant, timestep=spec.timestep()))
     sensor = SensorSettings(sensor="camera-model")
-    rows: dict[str, list] = {name: [] for name in METRICS}
+    outcomes = []
     for i, x0, seed in zip(chunk.index.tolist(), states, seeds.tolist(), strict=True):
         camera = spec.camera_model(i, seed)
         wrapped, _ = sensing_controller(nominal, sim, controller, sensor, camera, config)
-        log = run_episode(sim, wrapped, x0, config)
-        rule, summary = log.termination, log.summary()  # the episode's verdict and F_n min
-        verdict, fn_min = summary["verdict"], summary["Fn_min_N"]
-        bad = np.flatnonzero(np.linalg.norm(log.x_perp, axis=1) > rule.converge_tol)
-        settled = log.t >= rule.settle_s
-        last_bad = log.t[bad[-1]] if bad.size else 0.0
-        finished = log.terminated_reason is None
-        values = (verdict, log.transverse_norm_over(rule.judge_window_s) if finished else np.nan,
-                  last_bad + 1.0 / config.control_rate if verdict == "attracted" else np.nan,
-                  np.nan if fn_min is None else fn_min,
-                  float(log.slip[settled].max()) if settled.any() else 0.0,
-                  float(np.abs(log.torque[settled]).max()) if settled.any() else 0.0,
-                  log.duration_s)  # fmt: skip
-        for name, value in zip(METRICS, values, strict=True):
-            rows[name].append(value)
-    out = {name: np.asarray(v, dtype=float) for name, v in rows.items() if name != "verdict"}
-    return {"verdict": np.asarray(rows["verdict"], dtype=object), **out}
+        outcomes.append(run_episode(sim, wrapped, x0, config).outcome().columns())
+    return {name: np.concatenate([o[name] for o in outcomes]) for name in METRICS}
 
 
 def _head(spec: CampaignSpec, chunk: Chunk, states: np.ndarray, seeds: np.ndarray
@@ -170,22 +153,14 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
                            control_period=period, unilateral=True,
                            torque_limit=config.torque_limit)  # fmt: skip
     norm = np.linalg.norm(controller.transverse(run.states), axis=-1)
-    window = run.t >= config.duration - config.judge_window_s - 1e-9
-    worst = np.max(np.where(np.isnan(norm[:, window]), np.inf, norm[:, window]), axis=1)
-    judged = np.where(worst <= config.converge_tol, "attracted", "not_converged")
-    verdict = np.where(run.diverged, "diverged", np.where(run.lost_contact, "lost_contact", judged))
-    finished = ~(run.diverged | run.lost_contact)
-    nan = np.full(states.shape[0], np.nan)
+    recorder = OutcomeRecorder(states.shape[0], converge_tol=config.converge_tol,
+                               judge_window_s=config.judge_window_s, end_s=config.duration,
+                               control_period=period)  # fmt: skip
+    recorder.record(np.arange(states.shape[0]), run.t, norm, fn=run.Fn, torque=run.torque)
+    reason = np.where(run.diverged, reason_code("diverged"),
+                      np.where(run.lost_contact, reason_code("lost_contact"), 0))  # fmt: skip
     columns = _head(spec, chunk, states, spec.seeds(chunk.index))
-    columns.update({
-        "verdict": verdict.astype(object),
-        "transverse_norm_final": np.where(finished, worst, np.nan),
-        "time_to_converge_s": nan,
-        "Fn_min_N": np.nanmin(np.where(np.isfinite(run.Fn), run.Fn, np.inf), axis=1),
-        "slip_max": nan,
-        "torque_peak_Nm": np.nanmax(np.abs(np.nan_to_num(run.torque)), axis=1),
-        "end_time_s": run.end_time_s.astype(float),
-    })  # fmt: skip
+    columns.update(recorder.finish(reason, run.end_time_s).columns())
     return columns
 
 

@@ -2,8 +2,9 @@
 
 :func:`simulate_closed_loop` integrates the constrained model with the controller's torque from
 the orbit or from rest and summarises it as ``butterfly-mj simulate`` reports it: the transverse
-norm (final, largest, over the last period), whether it converged (the last period's norm within
-``tol``), the normal-force multiplier F_n and the torque. The controller is any callable
+norm (final, largest, over the last period), its verdict by :mod:`butterfly_mj.outcome`'s rule
+judged over the last period with ``tol`` (``converged`` is its alias), the normal-force
+multiplier F_n and the torque. The controller is any callable
 ``controller(state) -> torque`` with ``transverse(states)`` and ``describe()``; this module does
 not import :mod:`controllers`.
 """
@@ -22,6 +23,7 @@ from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.sampled_sim import simulate_sampled
+from butterfly_mj.outcome import OutcomeRecorder, reason_code
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = [
@@ -104,13 +106,22 @@ def simulate_closed_loop(
         run = _continuous(params, controller, x0, duration, sample_rate)
     x_perp = controller.transverse(run.states)
     norm = np.linalg.norm(x_perp, axis=1)
-    last = run.t >= run.t[-1] - min(orbit.period, run.t[-1] / 2)
+    window = min(orbit.period, run.t[-1] / 2)
+    last = run.t >= run.t[-1] - window
+    hold = getattr(controller, "hold_period", None)
+    # The verdict by the one rule, judged over the last period (or half the run).
+    recorder = OutcomeRecorder(1, converge_tol=tol, judge_window_s=window, end_s=run.t[-1],
+                               control_period=hold or 1.0 / sample_rate)  # fmt: skip
+    recorder.record([0], run.t, norm[None], fn=run.Fn[None], torque=run.torque[None])
+    reason = reason_code("lost_contact" if run.lost_contact else None)
+    outcome = recorder.finish([reason], [run.t[-1]]).row()
     summary = {
         "model": "analytic",
         "loop": "sampled" if getattr(controller, "hold_period", None) else "continuous",
         "start": start,
         "duration_s": float(run.t[-1]),
-        "converged": bool(np.max(norm[last]) <= tol) and not run.lost_contact,
+        "verdict": outcome["verdict"],
+        "converged": outcome["verdict"] == "attracted",  # the verdict's alias, for one release
         "terminated_reason": "lost_contact" if run.lost_contact else None,
         "transverse_norm_final": float(norm[-1]),
         "transverse_norm_max": float(np.max(norm)),

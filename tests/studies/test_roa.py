@@ -7,6 +7,7 @@ from butterfly_mj.cli import main
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.outcome import METRICS
 from butterfly_mj.studies.roa import report_grid, sweep
 
 
@@ -36,17 +37,34 @@ def test_sweep_classifies_known_states(params, designed, controller, mj_model):
     assert res.summary()["rest_attracted"] is True
 
 
-def test_a_sweep_and_single_episodes_give_the_same_verdicts(params, designed, controller, mj_model):
-    """One termination rule: batched sweeps and single episodes judge a start alike."""
+def test_a_sweep_and_single_episodes_give_the_same_outcomes(params, designed, controller, mj_model):
+    """One outcome: a batched sweep and single episodes (each its own log, judged by the
+    recorder fed whole traces) give every start the same verdict and the same metrics row
+    to 1e-9 (the force is read two ways: from the ball's acceleration and from the solver's
+    contact forces). The one exception is an episode that ends by slipping (here one from
+    theta' = -10, phi' = 10 rad/s, ended at 6 ms): the sweep projects its force and slip on
+    the posed tangent, three Newton steps warm-started from each runner's own last pose, and on
+    a ball that far off rolling the two agree to 1e-5 relative (measured 1.2e-6)."""
     rng = np.random.default_rng(5)
     grid = report_grid(5)
     sample = np.vstack([grid[rng.choice(len(grid), 10, replace=False)], np.zeros(4)])
     config = EpisodeConfig(duration=3.0)
     res = sweep(params, mj_model, controller, sample, config=config, batch_size=4)
     sim = ButterflyMujoco(params, mj_model)
-    single = [run_episode(sim, controller, x0, config).summary()["verdict"] for x0 in sample]
-    assert res.sweep.verdict.tolist() == single
-    assert len(set(single)) >= 2  # the sample holds attracted and failing starts
+    single = [run_episode(sim, controller, x0, config).outcome() for x0 in sample]
+    verdicts = [o.verdict[0] for o in single]
+    assert res.sweep.verdict.tolist() == verdicts
+    assert len(set(verdicts)) >= 2  # the sample holds attracted and failing starts
+    for name in METRICS[1:]:
+        values = np.concatenate([getattr(o, name) for o in single])
+        ours = getattr(res.sweep, name)
+        slipped = (res.sweep.verdict == "slip") & (name in ("Fn_min_N", "slip_max"))
+        np.testing.assert_allclose(ours[~slipped], values[~slipped], rtol=0, atol=1e-9,
+                                   err_msg=name)  # fmt: skip
+        np.testing.assert_allclose(ours[slipped], values[slipped], rtol=1e-5, atol=1e-9,
+                                   err_msg=name)  # fmt: skip
+        if name != "time_to_converge_s":  # NaN unless attracted
+            assert np.isfinite(values).any(), name  # compared, not NaN to NaN
 
 
 def test_cli_roa_small_grid(tmp_path):
