@@ -102,9 +102,14 @@ def episode(
     camera : CameraModel, optional
         Frame rate, latency, noise, ... of the camera (default: 60 Hz, 8 ms, no noise).
     config
-        Further :class:`~butterfly_mj.mujoco.episode.EpisodeConfig` fields (``control_rate``,
-        ``log_every``, ``seed``, ...).
+        Further :class:`~butterfly_mj.mujoco.episode.EpisodeConfig` fields (``log_every``,
+        ``seed``, ...). ``control_rate`` defaults to the controller's: ``1 / hold_period`` of
+        sampled-data gains (else 1 kHz); a rate other than the gains' is refused
+        (:class:`~butterfly_mj.errors.UserInputError` naming both).
     """
+    hold = getattr(controller, "hold_period", None)
+    if hold is not None:
+        config.setdefault("control_rate", 1.0 / hold)
     settings = EpisodeConfig(duration=duration, **config)
     sensors = SensorSettings(sensor=sensor)
     if video is None:

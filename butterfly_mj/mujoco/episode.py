@@ -45,7 +45,7 @@ from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.termination import Termination
 from butterfly_mj.outcome import REASONS
 
-__all__ = ["Controller", "EpisodeConfig", "run_episode", "termination_for"]
+__all__ = ["Controller", "EpisodeConfig", "run_episode", "termination_for", "check_control_period"]
 
 Array = NDArray[np.float64]
 
@@ -108,6 +108,24 @@ def termination_for(sim_params, timestep: float, config: EpisodeConfig) -> Termi
     )
 
 
+def check_control_period(controller: Any, control_rate: float) -> None:
+    """Refuse a control rate whose hold is not the one the controller's gains were designed for.
+
+    Raises
+    ------
+    UserInputError
+        If ``controller.hold_period`` is set and differs from ``1 / control_rate`` (relative
+        1e-9), naming both.
+    """
+    hold = getattr(controller, "hold_period", None)
+    if hold is not None and abs(hold * control_rate - 1.0) > 1e-9:
+        raise UserInputError(
+            f"control_rate: {control_rate:g} Hz holds the torque {1e3 / control_rate:g} ms, but"
+            f" the controller's gains were designed for a {1e3 * hold:g} ms hold (its"
+            f" hold_period); run at {1.0 / hold:g} Hz or design the gains at {control_rate:g} Hz"
+        )
+
+
 def control_substeps(timestep: float, control_rate: float) -> int:
     """Physics steps per control period (at least one)."""
     return max(1, int(round(1.0 / (control_rate * timestep))))
@@ -149,6 +167,7 @@ def run_episode(
         :mod:`butterfly_mj.mujoco.native`).
     """
     config = config or EpisodeConfig()
+    check_control_period(controller, config.control_rate)
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)
     rule = termination_for(sim.params, dt, config)

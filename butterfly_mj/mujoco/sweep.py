@@ -31,7 +31,12 @@ from numpy.typing import NDArray
 
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco.batch import BatchRunner
-from butterfly_mj.mujoco.episode import EpisodeConfig, control_substeps, termination_for
+from butterfly_mj.mujoco.episode import (
+    EpisodeConfig,
+    check_control_period,
+    control_substeps,
+    termination_for,
+)
 from butterfly_mj.outcome import METRICS, Outcome
 
 __all__ = ["SweepResult", "Perturbation", "run_sweep"]
@@ -187,6 +192,7 @@ def run_sweep(
     """One episode from each initial state (n, 4); see the module docstring. ``perturbation``:
     per-episode state noise and torque limits (:class:`Perturbation`)."""
     config = config or EpisodeConfig()
+    check_control_period(controller, config.control_rate)
     states = np.asarray(states, dtype=float).reshape(-1, 4)
     n_all = states.shape[0]
     parts, total_steps = [], 0

@@ -26,6 +26,7 @@ import numpy as np
 from butterfly_mj.cache import source_fingerprint
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import atomic_path
+from butterfly_mj.mujoco.episode import check_control_period
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
 from butterfly_mj.outcome import METRICS, OutcomeRecorder, reason_code
@@ -148,6 +149,7 @@ def _analytic_columns(spec, chunk, controller, plant, states) -> dict[str, np.nd
 
     _check_analytic(spec)
     config = spec.config()
+    check_control_period(controller, config.control_rate)
     period = 1.0 / config.control_rate
     run = simulate_sampled(GeneralizedModel(plant), controller, states, config.duration,
                            control_period=period, unilateral=True,

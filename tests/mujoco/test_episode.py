@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import mujoco
@@ -95,7 +96,8 @@ def test_logged_forces_agree_with_the_multipliers(sim, designed, controller):
 
 def test_control_rate_holds_the_torque_and_log_every_thins_the_log(sim, designed, controller):
     x0 = designed.state(np.array(0.0))
-    log = run_episode(sim, controller, x0, EpisodeConfig(duration=1.0, control_rate=100.0))
+    continuous = dataclasses.replace(controller, hold_period=None)  # no designed hold to refuse
+    log = run_episode(sim, continuous, x0, EpisodeConfig(duration=1.0, control_rate=100.0))
     assert log.t.size == 100 and np.allclose(np.diff(log.t), 0.01)
     assert log.physics_steps == round(1.0 / sim.model.opt.timestep)
     thin = run_episode(sim, controller, x0, EpisodeConfig(duration=1.0, log_every=10))
@@ -121,6 +123,26 @@ def test_early_termination_is_recorded(sim, designed, controller, config, reason
 def test_a_non_finite_torque_ends_the_episode_as_diverged(sim, designed):
     log = run_episode(sim, lambda x: math.nan, designed.state(np.array(0.0)), EpisodeConfig(1.0))
     assert log.terminated_reason == "diverged"
+
+
+def test_a_control_rate_other_than_the_gains_hold_is_refused_naming_both(sim, designed, controller):
+    """One control period: 1 kHz gains at 250 Hz would hold each torque 4 ms under gains
+    designed for 1 ms; the episode, the sweep and the API refuse it, and the API takes the
+    controller's rate when none is given."""
+    import butterfly_mj as bmj
+    from butterfly_mj.mujoco.sweep import run_sweep
+
+    assert controller.hold_period == pytest.approx(1e-3)
+    x0 = designed.state(np.array(0.0))
+    with pytest.raises(UserInputError, match=r"250 Hz.*4 ms.*1 ms hold"):
+        run_episode(sim, controller, x0, EpisodeConfig(duration=0.1, control_rate=250.0))
+    with pytest.raises(UserInputError, match=r"control_rate: 250 Hz"):
+        run_sweep(sim.params, sim.model, controller, x0[None], EpisodeConfig(0.1, 250.0))
+    with pytest.raises(UserInputError, match=r"control_rate: 250 Hz"):
+        bmj.episode(sim.params, designed, controller, duration=0.1, control_rate=250.0)
+    slow = dataclasses.replace(controller, hold_period=4e-3)
+    summary, log = bmj.episode(sim.params, designed, slow, duration=0.1)
+    assert np.allclose(np.diff(log.t), 4e-3)  # the controller's 4 ms, not the default 1 ms
 
 
 def test_bad_config_is_rejected_naming_the_flag(sim):
