@@ -33,7 +33,7 @@ from controllers.lqr import orbit_from_preset
 from controllers.synthesis import stabilize
 params = RobotParams()
 orbit = orbit_from_preset(params, "designed")
-ctrl = stabilize(orbit, Q=np.diag((1.0, 1.0, 10.0))).controller
+ctrl = stabilize(orbit, Q=EPISODE_Q).controller
 sim = ButterflyMujoco.from_params(params)
 duration, repeat = float(sys.argv[2]), int(sys.argv[3])
 cpu = []

@@ -17,8 +17,8 @@ import numpy as np
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.planning.presets import orbit_from_preset
-from butterfly_mj.studies.campaign import shipped_spec, spec_from_text
-from butterfly_mj.studies.campaign_run import run_chunk
+from butterfly_mj.runs.campaign import shipped_spec, spec_from_text
+from butterfly_mj.runs.campaign_run import run_chunk
 from controllers import EPISODE_Q, stabilize
 
 N = 256

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers import EPISODE_Q
+
 CLI = [sys.executable, "-m", "butterfly_mj.cli"]
 
 
@@ -40,7 +42,7 @@ def _episode_floor(env: dict[str, str], cwd: str) -> tuple[float, float]:
     imports = [sys.executable, "-c", "import numpy, mujoco, scipy.interpolate"]
     start = min(_timed(imports, env, cwd)[1] for _ in range(5))
     params = RobotParams()
-    ctrl = stabilize(orbit_from_preset(params, "designed"), Q=np.diag([1.0, 1.0, 10.0]))
+    ctrl = stabilize(orbit_from_preset(params, "designed"), Q=EPISODE_Q)
     sim = ButterflyMujoco.from_params(params)
     return start, _bare_step_cpu(sim, ctrl.controller, duration=30.0)
 

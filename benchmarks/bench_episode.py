@@ -24,6 +24,7 @@ from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.planning.presets import orbit_from_preset
+from controllers import EPISODE_Q
 from controllers.synthesis import stabilize
 
 DURATION = 10.0  # simulated seconds per episode
@@ -57,7 +58,7 @@ def _bare_step_cpu(sim: ButterflyMujoco, ctrl, duration: float = DURATION) -> fl
 def single_episode() -> tuple[list[tuple[str, str]], dict[str, Any]]:
     params = RobotParams()
     orbit = orbit_from_preset(params, "designed")
-    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0])).controller
+    ctrl = stabilize(orbit, Q=EPISODE_Q).controller
     sims = {
         "default": ButterflyMujoco.from_params(params),
         "v01": ButterflyMujoco.from_params(params, contact=V01_PHYSICS),
@@ -127,7 +128,7 @@ def batches() -> list[tuple[str, str]]:
     """Batched episodes (mujoco.batch, 2 threads): one control period per simulation."""
     params = RobotParams()
     orbit = orbit_from_preset(params, "designed")
-    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0])).controller
+    ctrl = stabilize(orbit, Q=EPISODE_Q).controller
     model = load_model(params)
     per_control = control_substeps(model.opt.timestep, 1000.0)
     x0 = orbit.state(np.array(0.0))

@@ -81,7 +81,7 @@ def _sensor_loops() -> tuple[str, str]:
     """CPU per simulated second of a 10 s episode from rest, per sensor, side by side."""
     from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.planning.presets import orbit_from_preset
-    from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
+    from butterfly_mj.runs.episode import SensorSettings, run_mujoco_episode
     from controllers import EPISODE_Q, stabilize
 
     params = RobotParams()

@@ -49,8 +49,8 @@ from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from butterfly_mj.planning.presets import OrbitSpec
+from butterfly_mj.runs.episode import SensorSettings, VideoSettings, run_mujoco_episode
 from butterfly_mj.sensing.camera_model import CameraModel
-from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, run_mujoco_episode
 
 __all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model", "CameraModel"]
 

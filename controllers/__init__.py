@@ -12,9 +12,10 @@ over the last period: designed 0.0022 with Q = I, 0.0016 with EPISODE_Q; surov20
 
 import numpy as np
 
+from butterfly_mj.planning.presets import EPISODE_Q_DIAG
 from controllers.synthesis import ControlSettings, Stabilization, StabilizationError, stabilize
 
 #: The LQR state weight of the MuJoCo commands (``--Q 1,1,10``).
-EPISODE_Q = np.diag([1.0, 1.0, 10.0])
+EPISODE_Q = np.diag(EPISODE_Q_DIAG)
 
 __all__ = ["stabilize", "Stabilization", "StabilizationError", "ControlSettings", "EPISODE_Q"]

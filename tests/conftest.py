@@ -1,13 +1,13 @@
 """Session fixtures: parameters, geometry, models, the designed and Surov orbits, a stabilised
 controller, the compiled MuJoCo model. (The session's environment is set in the root conftest.)"""
 
-import numpy as np
 import pytest
 
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.planning.presets import orbit_from_preset
+from controllers import EPISODE_Q
 
 
 @pytest.fixture(scope="session")
@@ -47,7 +47,7 @@ def designed_stabilization(designed):
     """The reference-Riccati stabilisation of the designed orbit with the episode weights."""
     from controllers.synthesis import stabilize
 
-    return stabilize(designed, Q=np.diag([1.0, 1.0, 10.0]))
+    return stabilize(designed, Q=EPISODE_Q)
 
 
 @pytest.fixture(scope="session")

@@ -1,9 +1,11 @@
 """The package's layers: who may import whom (DESIGN.md's one-way rule), read from the source.
 
-infra (errors, io, cache, fields) <- model <- planning <- controllers; model <- mujoco (which
-never imports planning or controllers); model <- sensing (estimator, camera model); studies use
-model, planning, mujoco and sensing; only the cli wires controllers in. Every import statement
-counts, at module level or inside a function.
+infra (errors, io, cache, fields, outcome) <- model <- planning <- controllers; model <- mujoco
+(which never imports planning or controllers); model <- sensing (estimator, camera model); runs
+(the closed loop as a user runs it: the episode, campaigns) use model, planning, mujoco and
+sensing; studies (the report's) use those and runs; only the cli wires controllers in. Every
+import statement counts, at module level or inside a function; no layer and no module is on an
+import cycle.
 """
 
 import ast
@@ -22,10 +24,11 @@ ALLOWED = {
     "sensing": {"model"},
     "mujoco": {"model"},
     "controllers": {"model", "planning"},
-    "studies": {"model", "planning", "mujoco", "sensing"},
-    "cli": {"model", "planning", "mujoco", "sensing", "studies", "controllers", "face"},
-    "face": {"model", "planning", "mujoco", "sensing", "studies", "api"},
-    "api": {"model", "planning", "mujoco", "sensing", "studies"},
+    "runs": {"model", "planning", "mujoco", "sensing"},
+    "studies": {"model", "planning", "mujoco", "sensing", "runs"},
+    "cli": {"model", "planning", "mujoco", "sensing", "runs", "studies", "controllers", "face"},
+    "face": {"model", "planning", "mujoco", "sensing", "runs", "studies", "api"},
+    "api": {"model", "planning", "mujoco", "sensing", "runs", "studies"},
 }
 
 
@@ -83,6 +86,42 @@ def test_imports_follow_the_layers(module, path):
         if other not in ALLOWED[own]:
             bad.add(target)
     assert not bad, f"{module} ({own}) imports {sorted(bad)}"
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of a directed graph (as a path back to its start), or None."""
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        state[node] = 2
+        path.pop()
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def test_no_layer_and_no_module_is_on_an_import_cycle():
+    assert _cycle({k: set(v) for k, v in ALLOWED.items()}) is None
+    names = dict(modules())
+    graph = {}
+    for module, path in names.items():
+        targets = {t for t in imports(path, module) if t in names and t != module}
+        # a package's __init__ importing its own submodules is not a cycle of design
+        graph[module] = {t for t in targets if not t.startswith(module + ".")}
+    assert sum(map(len, graph.values())) > 200  # the graph is read, not empty
+    assert _cycle(graph) is None, _cycle(graph)
+    assert _cycle({"a": {"b"}, "b": {"a"}}) == ["a", "b", "a"]  # the checker sees one
 
 
 def test_the_rule_catches_a_violation(tmp_path):

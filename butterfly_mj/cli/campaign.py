@@ -22,18 +22,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from butterfly_mj.io import Report
-    from butterfly_mj.planning.presets import OrbitSpec
-    from butterfly_mj.studies.campaign import load_spec
-    from butterfly_mj.studies.campaign_run import run_campaign
+    from butterfly_mj.runs.campaign import load_spec
+    from butterfly_mj.runs.campaign_run import run_campaign
     from controllers.synthesis import ControlSettings, synthesize
 
     spec = load_spec(args.spec)
-    base, config = spec.base, spec.config()
-    Q = ControlSettings.parse_Q(base.get("Q", "1,1,10"))
-    rate, gains = config.control_rate, base.get("gains", "sampled")
-    settings = ControlSettings(Q=Q, gains=gains, control_rate=rate)
-    orbit = OrbitSpec(base.get("vhc", "designed")).plan(spec.nominal())
-    controller = synthesize(orbit, settings).controller
+    controller = synthesize(spec.orbit(), ControlSettings(**spec.control_settings())).controller
     out = args.out or Path("renders") / "campaigns" / spec.name
     with tqdm(total=spec.size, desc=spec.name, unit="ep", disable=args.no_progress) as bar:
         counts: dict[str, int] = {}
@@ -56,14 +50,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     Per axis column the attracted fraction by value (random columns in equal-count bins), the
     verdict counts; figures: survival curves, a heatmap over the first two grid columns, and
     Fig. 5.2-style slices when the axes set the start state."""
-    from butterfly_mj.studies.campaign_report import campaign_report
+    from butterfly_mj.runs.campaign_report import campaign_report
 
     return deliver(args, campaign_report(args.dir))
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Agreement of two campaigns' verdicts, episode by episode."""
-    from butterfly_mj.studies.campaign_report import compare_report
+    from butterfly_mj.runs.campaign_report import compare_report
 
     return deliver(args, compare_report(args.dir_a, args.dir_b))
 

@@ -11,10 +11,11 @@ from butterfly_mj.cli.analytic import add_control, synthesize_from
 from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
 from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
 from butterfly_mj.io import Outputs, Report
+from butterfly_mj.planning.presets import EPISODE_Q_DIAG
 
 __all__ = ["register"]
 
-MUJOCO_Q = "1,1,10"  # controllers.EPISODE_Q
+MUJOCO_Q = ",".join(f"{q:g}" for q in EPISODE_Q_DIAG)  # controllers.EPISODE_Q
 
 
 def cmd_mjcf(args: argparse.Namespace) -> int:
@@ -91,8 +92,8 @@ def cmd_episode(args: argparse.Namespace) -> int:
     only through the plate motor, from the orbit or from rest; log, summarise, optionally render
     an mp4. The transverse norm left on the orbit comes from the torque held over each control
     period and MuJoCo's 0.25 ms Euler step (about 0.0016 on designed, 0.005 on surov2015)."""
+    from butterfly_mj.runs.episode import SensorSettings, VideoSettings, episode_report
     from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
-    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings, episode_report
 
     sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
     video = from_args(VideoSettings, args)  # validated now, the path is reserved below
@@ -230,9 +231,9 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.planning.presets import OrbitSpec
+    from butterfly_mj.runs.episode import SensorSettings, VideoSettings
     from butterfly_mj.sensing.camera_model import CameraModel
     from butterfly_mj.sensing.robot_log import FORMATS
-    from butterfly_mj.studies.episodes import SensorSettings, VideoSettings
     from butterfly_mj.studies.replay import ENGINES
 
     p = command(sub, "mjcf", cmd_mjcf)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -175,6 +176,10 @@ class SweepResult(Outcome):
 
     states: Array = dataclasses.field(default_factory=lambda: np.empty((0, 4)))
     physics_steps: int = 0
+
+    def columns(self) -> dict[str, Any]:
+        """The metrics, then ``states`` and ``physics_steps`` (the ``roa --log`` arrays)."""
+        return {**super().columns(), "states": self.states, "physics_steps": self.physics_steps}
 
 
 def run_sweep(

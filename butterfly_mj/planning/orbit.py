@@ -21,7 +21,15 @@ from butterfly_mj.model.quadrature import cumulative_integral
 from butterfly_mj.planning.reduced import FeasibilityError, ReducedDynamics, ZeroDynamics
 from butterfly_mj.planning.vhc import VHC
 
-__all__ = ["PeriodicOrbit", "plan_orbit", "FeasibilityError", "ReducedDynamics", "ZeroDynamics"]
+__all__ = [
+    "PeriodicOrbit",
+    "plan_orbit",
+    "START_STATES",
+    "start_state",
+    "FeasibilityError",
+    "ReducedDynamics",
+    "ZeroDynamics",
+]
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -117,6 +125,19 @@ class PeriodicOrbit:
 
     def describe(self) -> dict[str, Any]:
         return {**self.vhc.describe(), "phi0": self.phi0, "phidot0": self.phidot0}
+
+
+#: Where a closed-loop run starts: on the orbit at phi0, or at rest.
+START_STATES = ("orbit", "rest")
+
+
+def start_state(orbit: PeriodicOrbit, start: str) -> Array:
+    """The initial generalized state: on the orbit at phi0, or at rest (q = 0)."""
+    if start == "orbit":
+        return orbit.state(np.array(orbit.phi0))
+    if start == "rest":
+        return np.zeros(4)
+    raise UserInputError(f"--start: expected one of {', '.join(START_STATES)}, got {start!r}")
 
 
 def plan_orbit(

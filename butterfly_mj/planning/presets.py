@@ -27,7 +27,14 @@ from butterfly_mj.planning.orbit import PeriodicOrbit, plan_orbit
 from butterfly_mj.planning.reduced import ReducedDynamics
 from butterfly_mj.planning.vhc import NTNU_COEFFICIENTS, VHC, ArctanFamily, ReportFamily, Surov2015
 
-__all__ = ["Preset", "PRESETS", "FAMILIES", "OrbitSpec", "make_vhc", "orbit_from_preset"]
+__all__ = [
+    "Preset", "PRESETS", "FAMILIES", "OrbitSpec", "make_vhc", "orbit_from_preset",
+    "EPISODE_Q_DIAG",
+]  # fmt: skip
+
+#: The diagonal LQR state weight (y, y', z) of the MuJoCo episodes: every MuJoCo command's
+#: ``--Q`` default, a campaign's ``[base] Q`` default and ``controllers.EPISODE_Q``.
+EPISODE_Q_DIAG = (1.0, 1.0, 10.0)
 
 #: VHC families a preset or a design candidate can name.
 FAMILIES = ("report", "surov2015")

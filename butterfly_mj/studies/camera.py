@@ -10,7 +10,7 @@ frames. The result carries a ``camera_model`` entry that ``--camera-calibration`
 :func:`budget` sweeps the camera model - frame rate, latency (compensated or not), noise, a
 constant bias - in closed-loop MuJoCo episodes through the delay-aware estimator, in parallel
 processes, and optionally checks the table against rendered runs: the answer to "what camera
-does this robot need". Each run is one :func:`~butterfly_mj.studies.episodes.run_mujoco_episode`.
+does this robot need". Each run is one :func:`~butterfly_mj.runs.episode.run_mujoco_episode`.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import numpy as np
 
 from butterfly_mj.io import Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.runs.episode import SensorSettings, run_mujoco_episode
 from butterfly_mj.sensing.camera_model import CameraModel
-from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
 
 __all__ = ["calibrate", "calibrate_report", "budget_runs", "budget", "budget_report"]
 
@@ -39,7 +39,7 @@ def calibrate(params, orbit, controller, *, rate_hz: float = 60.0, size=(640, 48
     from butterfly_mj.mujoco.camera import BallCamera, phi_in_plate_frame
     from butterfly_mj.mujoco.episode import run_episode
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
-    from butterfly_mj.studies.closed_loop import start_state
+    from butterfly_mj.planning.orbit import start_state
 
     sim = ButterflyMujoco.from_params(params)
     cam = BallCamera(sim.model, width=size[0], height=size[1])

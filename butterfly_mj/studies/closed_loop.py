@@ -24,27 +24,15 @@ from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.sampled_sim import simulate_sampled
 from butterfly_mj.outcome import OutcomeRecorder, reason_code
-from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.planning.orbit import PeriodicOrbit, start_state
 
 __all__ = [
-    "START_STATES",
-    "start_state",
     "simulate_closed_loop",
     "simulate_report",
     "plot_closed_loop",
 ]
 
 Array = NDArray[np.float64]
-START_STATES = ("orbit", "rest")
-
-
-def start_state(orbit: PeriodicOrbit, start: str) -> Array:
-    """The initial generalized state: on the orbit at phi0, or at rest (q = 0)."""
-    if start == "orbit":
-        return orbit.state(np.array(orbit.phi0))
-    if start == "rest":
-        return np.zeros(4)
-    raise UserInputError(f"--start: expected one of {', '.join(START_STATES)}, got {start!r}")
 
 
 @dataclasses.dataclass

@@ -25,8 +25,9 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.mujoco.sweep import SweepResult, run_sweep
-from butterfly_mj.studies.campaign import CampaignSpec, spec_from_text
-from butterfly_mj.studies.campaign_run import run_in_memory
+from butterfly_mj.runs.campaign import CampaignSpec, spec_from_text
+from butterfly_mj.runs.campaign_report import plot_start_slices
+from butterfly_mj.runs.campaign_run import run_in_memory
 
 __all__ = [
     "ROAResult",
@@ -73,7 +74,7 @@ class ROAResult:
         return self.sweep.attracted
 
     @property
-    def final_transverse_norm(self) -> Array:
+    def transverse_norm_final(self) -> Array:
         return self.sweep.transverse_norm_final
 
     def summary(self) -> dict:
@@ -162,25 +163,7 @@ def campaign_sweep(
 
 def plot_roa(result: ROAResult):
     """Figure 5.2: attracted (filled) and other (hollow) initial states, one 3D panel per phi0."""
-    import matplotlib.pyplot as plt
-
-    phi0 = np.round(result.states[:, 1], 9)
-    values = np.unique(phi0)
-    fig = plt.figure(figsize=(4 * len(values), 4.2), constrained_layout=True)
-    for i, p in enumerate(values):
-        ax = fig.add_subplot(1, len(values), i + 1, projection="3d")
-        sel = phi0 == p
-        x = result.states[sel]
-        ok = result.attracted[sel]
-        ax.scatter(x[~ok, 0], x[~ok, 3], x[~ok, 2], s=3, c="0.8", alpha=0.3)
-        ax.scatter(x[ok, 0], x[ok, 3], x[ok, 2], s=12, c="k")
-        ax.set(
-            xlabel="theta0",
-            ylabel="phi0'",
-            zlabel="theta0'",
-            title=f"phi0 = {p:.3f}: {ok.mean():.1%} attracted",
-        )
-    return fig
+    return plot_start_slices(result.states, result.attracted)
 
 
 def roa_report(

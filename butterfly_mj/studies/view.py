@@ -17,8 +17,7 @@ from butterfly_mj.io import Report
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.planning.orbit import PeriodicOrbit
-from butterfly_mj.studies.closed_loop import start_state
+from butterfly_mj.planning.orbit import PeriodicOrbit, start_state
 
 __all__ = ["orbit_path", "view_report"]
 

@@ -4,6 +4,7 @@ from scipy.linalg import expm, solve_discrete_are
 
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.sampled_sim import simulate_sampled
+from controllers import EPISODE_Q
 from controllers.riccati_sampled import discretize, solve_sampled_riccati
 from controllers.synthesis import stabilize
 
@@ -40,7 +41,7 @@ def _hold_residual(params, orbit, gains, hold):
     """Largest transverse-coordinate norm over the second period of a run started on the orbit,
     the control held for ``hold`` seconds (analytic model, exact ZOH)."""
     model = GeneralizedModel(params)
-    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0]), gains=gains, hold=hold).controller
+    ctrl = stabilize(orbit, Q=EPISODE_Q, gains=gains, hold=hold).controller
     run = simulate_sampled(model, ctrl, [orbit.state(np.array(0.0))], 2 * orbit.period,
                            control_period=hold)  # fmt: skip
     last = run.t >= run.t[-1] - orbit.period

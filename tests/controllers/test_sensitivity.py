@@ -4,13 +4,14 @@ loop with the same biased measurement (two independent computations)."""
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from controllers import EPISODE_Q
 from controllers.sensitivity import bias_sensitivity
 from controllers.synthesis import stabilize
 from controllers.transverse import TransverseModel
 
 
 def test_the_linear_bias_response_matches_the_nonlinear_closed_loop(designed, gen_model):
-    ctrl = stabilize(designed, Q=np.diag([1.0, 1.0, 10.0]), gains="continuous").controller
+    ctrl = stabilize(designed, Q=EPISODE_Q, gains="continuous").controller
     linear = bias_sensitivity(designed, ctrl)
     assert linear["periodic_closure"] < 1e-6
     bias = 0.5e-3

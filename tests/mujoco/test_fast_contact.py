@@ -10,12 +10,13 @@ from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.planning.presets import orbit_from_preset
+from controllers import EPISODE_Q
 from controllers.synthesis import stabilize
 
 
 @pytest.fixture(scope="module")
 def surov_controller(surov):
-    return stabilize(surov, Q=np.diag([1.0, 1.0, 10.0])).controller
+    return stabilize(surov, Q=EPISODE_Q).controller
 
 
 def _surov_run(params, surov, controller, contact: ContactSettings, duration: float):
@@ -94,7 +95,7 @@ def test_an_orbit_past_4_rad_s_keeps_contact(params):
     fast = params.replace(rim_delta2=params.rim_delta2 * 1.1)
     orbit = orbit_from_preset(fast, "surov2015")
     assert orbit.phidot_max > 4.0
-    ctrl = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0])).controller
+    ctrl = stabilize(orbit, Q=EPISODE_Q).controller
     drops = {}
     for floor, safety in ((0.2, 1.5), (0.5, 2.0)):
         contact = ContactSettings(impedance_floor=floor, impedance_safety=safety)

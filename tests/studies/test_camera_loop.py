@@ -7,8 +7,8 @@ import pytest
 
 from butterfly_mj.cli import main
 from butterfly_mj.mujoco.episode import EpisodeConfig
+from butterfly_mj.runs.episode import SensorSettings, run_mujoco_episode
 from butterfly_mj.sensing.camera_model import CameraModel
-from butterfly_mj.studies.episodes import SensorSettings, run_mujoco_episode
 
 
 def _run(params, orbit, controller, seconds, **sensor):

@@ -13,8 +13,8 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.robots import robot_params
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.planning.presets import orbit_from_preset
+from butterfly_mj.runs.episode import run_mujoco_episode
 from butterfly_mj.sensing.robot_log import read_log, write_csv, write_ntnu
-from butterfly_mj.studies.episodes import run_mujoco_episode
 from butterfly_mj.studies.replay import replay
 
 

@@ -33,7 +33,7 @@ def test_sweep_classifies_known_states(params, designed, controller, mj_model):
     res = sweep(params, mj_model, controller, states, config=EpisodeConfig(12.0), batch_size=2)
     assert res.attracted.tolist() == [True, True, False]
     assert res.sweep.verdict[2] in ("lost_contact", "ball_fell", "slip")  # it falls off
-    assert np.all(res.final_transverse_norm[:2] < 0.05)
+    assert np.all(res.transverse_norm_final[:2] < 0.05)
     assert res.summary()["rest_attracted"] is True
 
 

@@ -209,6 +209,31 @@ class CampaignSpec:
         except (UserInputError, TypeError) as exc:
             raise UserInputError(f"[base]: {exc}") from None
 
+    def orbit(self):
+        """The orbit the controller is designed for: ``[base] vhc`` (default ``designed``) on
+        the nominal robot."""
+        from butterfly_mj.planning.presets import OrbitSpec
+
+        return OrbitSpec(self.base.get("vhc", "designed")).plan(self.nominal())
+
+    def control_settings(self) -> dict[str, Any]:
+        """How the one controller of the campaign is designed on the nominal robot: the
+        keyword arguments of ``controllers.ControlSettings``, ``Q`` from ``[base] Q``
+        (default :data:`~butterfly_mj.planning.presets.EPISODE_Q_DIAG`, as every MuJoCo
+        command), ``gains`` from ``[base] gains`` (default ``sampled``) and the control rate
+        of the episodes (so the gains' hold is the episodes' control period)."""
+        from butterfly_mj.planning.presets import EPISODE_Q_DIAG
+
+        text = self.base.get("Q", ",".join(f"{q:g}" for q in EPISODE_Q_DIAG))
+        try:
+            Q = tuple(float(v) for v in str(text).split(","))
+        except ValueError:
+            Q = ()
+        if len(Q) != 3:
+            raise UserInputError(f"[base] Q: expected three numbers q1,q2,q3, got {text!r}")
+        gains = self.base.get("gains", "sampled")
+        return {"Q": Q, "gains": gains, "control_rate": self.config().control_rate}
+
     @property
     def sensing(self) -> str:
         """``state`` (batched) or ``camera-model`` (episodes one at a time)."""

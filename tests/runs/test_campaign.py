@@ -13,8 +13,8 @@ import pytest
 
 from butterfly_mj.cli import main
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.studies.campaign import Chunk, shipped_spec, spec_from_text
-from butterfly_mj.studies.campaign_run import read_dataset, run_campaign, run_chunk
+from butterfly_mj.runs.campaign import Chunk, shipped_spec, spec_from_text
+from butterfly_mj.runs.campaign_run import read_dataset, run_campaign, run_chunk
 from butterfly_mj.studies.roa import report_grid
 
 SMALL = """
@@ -322,6 +322,6 @@ def test_roa_runs_the_roa_report_campaign_with_the_decisions_of_one_batch(
     # the workers' progress reaches the parent and sums to the nominal episode-steps
     assert len(reported) > 2 and sum(reported) == 135 * round(2.0 / mj_model.opt.timestep)
     np.testing.assert_array_equal(chunked.sweep.verdict, whole.sweep.verdict)
-    np.testing.assert_allclose(chunked.final_transverse_norm, whole.final_transverse_norm,
+    np.testing.assert_allclose(chunked.transverse_norm_final, whole.transverse_norm_final,
                                rtol=1e-9, equal_nan=True)  # fmt: skip
     assert chunked.sweep.physics_steps == whole.sweep.physics_steps

@@ -30,7 +30,7 @@ from butterfly_mj.mujoco.episode import check_control_period
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
 from butterfly_mj.outcome import METRICS, OutcomeRecorder, reason_code
-from butterfly_mj.studies.campaign import (
+from butterfly_mj.runs.campaign import (
     ACTUATION_COLUMNS,
     CAMERA_COLUMNS,
     IMPULSE_COLUMNS,
@@ -114,7 +114,7 @@ def _camera_columns(spec, chunk, controller, plant, states, seeds) -> dict[str, 
     logged contact normal force, as ``butterfly-mj episode`` reports it."""
     from butterfly_mj.mujoco.episode import run_episode
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
-    from butterfly_mj.studies.episodes import SensorSettings, sensing_controller
+    from butterfly_mj.runs.episode import SensorSettings, sensing_controller
 
     config, nominal = spec.config(), spec.nominal()
     sim = ButterflyMujoco(plant, load_model(plant, timestep=spec.timestep()))

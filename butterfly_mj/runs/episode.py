@@ -32,9 +32,8 @@ from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.log import EpisodeLog
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.planning.orbit import PeriodicOrbit
+from butterfly_mj.planning.orbit import PeriodicOrbit, start_state
 from butterfly_mj.sensing.camera_model import CameraModel, ModelledCamera, with_calibration
-from butterfly_mj.studies.closed_loop import start_state
 
 __all__ = [
     "SENSORS",

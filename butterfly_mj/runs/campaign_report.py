@@ -15,8 +15,8 @@ import numpy as np
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
 from butterfly_mj.mujoco.termination import VERDICTS
-from butterfly_mj.studies.campaign import START_COLUMNS, spec_from_text
-from butterfly_mj.studies.campaign_run import read_dataset
+from butterfly_mj.runs.campaign import START_COLUMNS, spec_from_text
+from butterfly_mj.runs.campaign_run import read_dataset
 
 __all__ = ["survival_table", "campaign_report", "compare_report", "MAX_VALUES", "BINS"]
 
@@ -76,15 +76,32 @@ def _plot_heatmap(x: np.ndarray, y: np.ndarray, attracted: np.ndarray, names: tu
     return fig
 
 
-def _plot_roa(columns: dict[str, np.ndarray], attracted: np.ndarray):
-    from butterfly_mj.mujoco.sweep import SweepResult
-    from butterfly_mj.studies.roa import ROAResult, plot_roa
+def plot_start_slices(states: np.ndarray, attracted: np.ndarray):
+    """Figure 5.2 of the report: attracted (filled) and other (hollow) initial states (n, 4),
+    one 3D panel (theta0, phi0', theta0') per phi0."""
+    import matplotlib.pyplot as plt
 
-    states = np.column_stack([columns[f"start_{k}"] for k in ("theta", "phi", "dtheta", "dphi")])
-    verdict = np.where(attracted, "attracted", "not_converged")
-    nan = np.full(states.shape[0], np.nan)
-    sweep = SweepResult(states, verdict, nan, nan, nan, nan, nan, nan, 0)
-    return plot_roa(ROAResult(sweep))
+    phi0 = np.round(states[:, 1], 9)
+    values = np.unique(phi0)
+    fig = plt.figure(figsize=(4 * len(values), 4.2), constrained_layout=True)
+    for i, p in enumerate(values):
+        ax = fig.add_subplot(1, len(values), i + 1, projection="3d")
+        sel = phi0 == p
+        x = states[sel]
+        ok = attracted[sel]
+        ax.scatter(x[~ok, 0], x[~ok, 3], x[~ok, 2], s=3, c="0.8", alpha=0.3)
+        ax.scatter(x[ok, 0], x[ok, 3], x[ok, 2], s=12, c="k")
+        ax.set(
+            xlabel="theta0",
+            ylabel="phi0'",
+            zlabel="theta0'",
+            title=f"phi0 = {p:.3f}: {ok.mean():.1%} attracted",
+        )
+    return fig
+
+
+def _start_states(columns: dict[str, np.ndarray]) -> np.ndarray:
+    return np.column_stack([columns[f"start_{k}"] for k in ("theta", "phi", "dtheta", "dphi")])
 
 
 def campaign_report(out: str | Path) -> Report:
@@ -115,7 +132,7 @@ def campaign_report(out: str | Path) -> Report:
             columns[names[0]], columns[names[1]], attracted, names
         )
     if set(START_COLUMNS) <= set(axes):
-        figures["campaign_roa.png"] = lambda: _plot_roa(columns, attracted)
+        figures["campaign_roa.png"] = lambda: plot_start_slices(_start_states(columns), attracted)
     return Report(f"campaign report {manifest['name']}", summary, figures)
 
 
