@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.io import Outputs, check_output_file
 from butterfly_mj.model.params import RobotParams, load_params
 from butterfly_mj.model.robots import robot_params
@@ -107,7 +108,7 @@ def episode(
         sampled-data gains (else 1 kHz); a rate other than the gains' is refused
         (:class:`~butterfly_mj.errors.UserInputError` naming both).
     """
-    hold = getattr(controller, "hold_period", None)
+    hold = as_controller(controller).hold_period
     if hold is not None:
         config.setdefault("control_rate", 1.0 / hold)
     settings = EpisodeConfig(duration=duration, **config)

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-INFRA = {"errors", "io", "cache", "fields", "outcome"}
+INFRA = {"errors", "io", "cache", "fields", "outcome", "control"}
 
 #: layer -> the layers it may import (besides itself and the infrastructure)
 ALLOWED = {

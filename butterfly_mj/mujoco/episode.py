@@ -1,11 +1,11 @@
 """Closed-loop MuJoCo episodes, headless, with any controller.
 
-A controller is any callable ``controller(state) -> torque`` taking the generalized state
-(theta, phi, theta', phi') as a (4,) array (or (n, 4) for batches) and returning the plate torque
-[N m]. Optional attributes are used when present: ``torque_from_floats(theta, phi, theta',
-phi')`` as a faster path for one state, ``transverse(states) -> (n, 3)`` for logging the
-transverse coordinates, and ``describe() -> dict`` for the log's metadata. This module never
-imports :mod:`controllers`; the CLI wires the two.
+A controller is a :class:`~butterfly_mj.control.Controller`: any callable ``controller(state) ->
+torque`` taking the generalized state (theta, phi, theta', phi') as a (4,) array and returning
+the plate torque [N m], completed by :func:`~butterfly_mj.control.as_controller` (the fast
+float path, the transverse coordinates of the log, ``describe()`` for the metadata, the hold
+period its gains were designed for). This module never imports :mod:`controllers`; the CLI
+wires the two.
 
 The torque acts only through the plate motor, held for one control period (default 1 kHz, the
 real robot's loop). The episode ends early, with the reason recorded, by the rule of
@@ -27,12 +27,13 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from butterfly_mj.control import Controller, as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import to_jsonable
@@ -52,12 +53,6 @@ Array = NDArray[np.float64]
 #: Bytes per logged row of an episode (arrays of EpisodeLog), for the memory check.
 LOG_ROW_BYTES = 8 * 22
 LOG_MEMORY_LIMIT = 2 * 2**30
-
-
-class Controller(Protocol):
-    """What the episode runner needs of a controller."""
-
-    def __call__(self, state: Array) -> float | Array: ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +112,7 @@ def check_control_period(controller: Any, control_rate: float) -> None:
         If ``controller.hold_period`` is set and differs from ``1 / control_rate`` (relative
         1e-9), naming both.
     """
-    hold = getattr(controller, "hold_period", None)
+    hold = as_controller(controller).hold_period
     if hold is not None and abs(hold * control_rate - 1.0) > 1e-9:
         raise UserInputError(
             f"control_rate: {control_rate:g} Hz holds the torque {1e3 / control_rate:g} ms, but"
@@ -167,6 +162,7 @@ def run_episode(
         :mod:`butterfly_mj.mujoco.native`).
     """
     config = config or EpisodeConfig()
+    controller = as_controller(controller)
     check_control_period(controller, config.control_rate)
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)
@@ -184,7 +180,7 @@ def run_episode(
     sim.set_state(x0)
     physics = period_steps(sim, native=native)
     physics.load()
-    fast = getattr(controller, "torque_from_floats", None)
+    fast = controller.torque_from_floats
     limit, log_every = config.torque_limit, config.log_every
     rows: list[tuple] = []
     forces: list[tuple] = []
@@ -210,7 +206,7 @@ def run_episode(
         if not (isfinite(th) and isfinite(phi) and isfinite(dth) and isfinite(dphi)):
             reason = 1  # diverged
             break
-        u = float(fast(*x) if fast is not None else controller(np.array(x)))
+        u = float(fast(*x))
         if limit is not None:
             u = min(max(u, -limit), limit)
         if act >= 0:
@@ -287,18 +283,14 @@ def _make_log(
     table = np.array(rows[:k], dtype=float).reshape(k, 8)
     f = np.array(forces[:k], dtype=float).reshape(k, 5)
     state, torque = table[:, 1:5], table[:, 5]
-    transverse = getattr(controller, "transverse", None)
-    x_perp = (
-        np.asarray(transverse(state)) if transverse is not None and k else np.full((k, 3), np.nan)
-    )
+    x_perp = np.asarray(controller.transverse(state)) if k else np.full((0, 3), np.nan)
     if k:
         Fn_a, Fs_a = contact_forces(ExcessiveModel(sim.params, sim.geometry), state, torque)
     else:
         Fn_a = Fs_a = np.empty(0)
-    describe = getattr(controller, "describe", None)
     meta = {
         "params": sim.params.to_dict(),
-        "controller": describe() if describe is not None else type(controller).__name__,
+        "controller": controller.describe(),
         "config": dataclasses.asdict(config),
         "termination": rule.to_dict(),
         "x0": np.asarray(x0, dtype=float).tolist(),

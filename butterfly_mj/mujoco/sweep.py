@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import (
@@ -197,6 +198,7 @@ def run_sweep(
     """One episode from each initial state (n, 4); see the module docstring. ``perturbation``:
     per-episode state noise and torque limits (:class:`Perturbation`)."""
     config = config or EpisodeConfig()
+    controller = as_controller(controller)
     check_control_period(controller, config.control_rate)
     states = np.asarray(states, dtype=float).reshape(-1, 4)
     n_all = states.shape[0]
@@ -237,7 +239,6 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     noise = None
     if perturbation.state_noise is not None:
         noise = _Noise(perturbation.state_noise, perturbation.seeds)
-    both = getattr(controller, "torque_and_transverse", None)
     actuation = _Actuation(perturbation.delay_periods, perturbation.torque_quantum, n)
     kicks = None
     if perturbation.impulse_time is not None:
@@ -255,8 +256,8 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
             alive, x = alive[finite], x[finite]
         if not alive.size:
             break
-        if noise is None and both is not None:  # one table lookup for the two
-            u, x_perp = both(x)
+        if noise is None:  # one table lookup for the two
+            u, x_perp = controller.torque_and_transverse(x)
         else:
             u = controller(x if noise is None else x + noise.at(k, alive))
             x_perp = controller.transverse(x)  # of the true state

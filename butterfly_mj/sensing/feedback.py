@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.sensing.ekf import BallEKF
 
@@ -73,7 +74,10 @@ class EstimatedFeedback:
         describe: dict[str, Any] | None = None,
         first_frame_steps: int = 1000,
     ) -> None:
-        self.controller, self.estimator, self.source = controller, estimator, source
+        law = as_controller(controller)
+        self.controller, self.estimator, self.frames_from = controller, estimator, source
+        # The Controller members of the wrapped law (the estimate feeds it, the runners see it).
+        self.hold_period, self.source, self.orbit = law.hold_period, law.source, law.orbit
         self.compensate, self.torque_limit = compensate, torque_limit
         self.velocity_lag_s = velocity_lag_s
         #: control steps the loop waits for a first frame that finds the ball (then an error)
@@ -85,32 +89,32 @@ class EstimatedFeedback:
         self.frames = self.misses = 0
         self.errors: list[tuple[float, float, float]] = []  # (step, phi err, phi' err)
         self.detections: list[tuple[int, float, float]] = []  # (step exposed, phi seen, phi true)
-        self.transverse = getattr(controller, "transverse", None)
+        self.transverse = law.transverse
         self._describe = {
             **(describe or {}),
             "compensate": compensate,
-            "controller": getattr(controller, "describe", lambda: None)(),
+            "controller": law.describe(),
         }
 
     def describe(self) -> dict[str, Any]:
         return self._describe
 
     def _frame(self, state: Array) -> None:
-        phi = self.source.measure_state(state, self.estimator.phi)
+        phi = self.frames_from.measure_state(state, self.estimator.phi)
         self.frames += 1
         if phi is None:
             self.misses += 1
             return
         self.detections.append((self._step, phi, float(state[1])))
-        self._pending.append((self._step + self.source.delay_steps, self._step, phi))
+        self._pending.append((self._step + self.frames_from.delay_steps, self._step, phi))
 
     def __call__(self, state: Array) -> float:
         theta, phi_true, dtheta, dphi_true = (float(v) for v in state)
         enc = (theta, dtheta)
         ekf = self.estimator
         if self._enc is None:  # the first frame that finds the ball initialises it, at rest
-            exposed = self.source.exposes(self._step)
-            phi0 = self.source.measure_state(state, phi_true) if exposed else None
+            exposed = self.frames_from.exposes(self._step)
+            phi0 = self.frames_from.measure_state(state, phi_true) if exposed else None
             self.frames += exposed
             if phi0 is None:  # not found yet (a dropped frame): the motor waits, torque 0
                 self.misses += exposed
@@ -124,7 +128,7 @@ class EstimatedFeedback:
             ekf.reset(phi0, 0.0)
         else:
             ekf.predict(self._enc, enc, self._u)
-            if self.source.exposes(self._step):
+            if self.frames_from.exposes(self._step):
                 self._frame(state)
         while self._pending and self._pending[0][0] <= self._step:
             _, exposed, phi = self._pending.popleft()

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
@@ -88,7 +89,8 @@ def simulate_closed_loop(
     if not (np.isfinite(tol) and tol > 0):
         raise UserInputError(f"--tol: must be positive, got {tol}")
     x0 = start_state(orbit, start)
-    if getattr(controller, "hold_period", None):
+    controller = as_controller(controller)
+    if controller.hold_period:
         run = _sampled(params, controller, x0, duration)
     else:
         run = _continuous(params, controller, x0, duration, sample_rate)
@@ -96,7 +98,7 @@ def simulate_closed_loop(
     norm = np.linalg.norm(x_perp, axis=1)
     window = min(orbit.period, run.t[-1] / 2)
     last = run.t >= run.t[-1] - window
-    hold = getattr(controller, "hold_period", None)
+    hold = controller.hold_period
     # The verdict by the one rule, judged over the last period (or half the run).
     recorder = OutcomeRecorder(1, converge_tol=tol, judge_window_s=window, end_s=run.t[-1],
                                control_period=hold or 1.0 / sample_rate)  # fmt: skip
@@ -105,7 +107,7 @@ def simulate_closed_loop(
     outcome = recorder.finish([reason], [run.t[-1]]).row()
     summary = {
         "model": "analytic",
-        "loop": "sampled" if getattr(controller, "hold_period", None) else "continuous",
+        "loop": "sampled" if hold else "continuous",
         "start": start,
         "duration_s": float(run.t[-1]),
         "verdict": outcome["verdict"],

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.io import Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel
@@ -145,7 +146,7 @@ def crossval_report(
 ) -> Report:
     """The ``butterfly-mj crossval`` report (``kwargs`` of :func:`cross_validate`)."""
     summary, _, series = cross_validate(sim, controller, orbit, **kwargs)
-    source = getattr(controller, "source", None)
+    source = as_controller(controller).source
     summary = {**summary, "orbit": orbit.describe(), "gains_source": source}
     figure = lambda: plot_crossval(series, sim.params.m * sim.params.g)  # noqa: E731
     return Report("crossval", summary, {"crossval_forces.png": figure})

@@ -21,6 +21,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
@@ -195,7 +196,7 @@ def roa_report(
         "tol": config.converge_tol,
         "grid": {"points": points, "phi0": sorted(set(states[:, 1].round(6).tolist()))},
         "orbit": orbit.describe(),
-        "gains_source": getattr(controller, "source", None),
+        "gains_source": as_controller(controller).source,
         "timestep_s": float(model.opt.timestep),
     }
 
