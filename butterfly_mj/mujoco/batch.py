@@ -35,6 +35,7 @@ from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco import contact
+from butterfly_mj.mujoco.joints import FreeJoint
 from butterfly_mj.mujoco.native import batch_poses
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
@@ -98,8 +99,7 @@ class BatchRunner:
         m = model
         self._hq = int(m.joint("hinge").qposadr[0])
         self._hv = int(m.joint("hinge").dofadr[0])
-        self._bq = int(m.joint("ball").qposadr[0])
-        self._bv = int(m.joint("ball").dofadr[0])
+        self.ball = FreeJoint.of(m, "ball")  # named addresses in qpos and qvel
         self._boxes = [m.body("contact_front").id, m.body("contact_back").id]
         self._depth = float(m.geom("edge_front").size[1])
         self._vartheta = np.zeros(nsim)
@@ -134,12 +134,12 @@ class BatchRunner:
         q, v = self.qpos, self.qvel
         q[:, self._hq] = x[:, 0]
         v[:, self._hv] = x[:, 2]
-        b, j = self._bq, self._bv
-        q[:, b], q[:, b + 1], q[:, b + 2] = pose["x"], pose["y"], 0.0
-        q[:, b + 3 : b + 7] = [1.0, 0.0, 0.0, 0.0]
-        v[:, j], v[:, j + 1] = pose["vx"], pose["vy"]
-        v[:, j + 2 : j + 5] = 0.0
-        v[:, j + 5] = pose["spin"]
+        b = self.ball
+        q[:, b.x], q[:, b.y], q[:, b.z] = pose["x"], pose["y"], 0.0
+        q[:, b.quat] = [1.0, 0.0, 0.0, 0.0]
+        v[:, b.vx], v[:, b.vy], v[:, b.vz] = pose["vx"], pose["vy"], 0.0
+        v[:, b.omega] = 0.0
+        v[:, b.omega.stop - 1] = pose["spin"]  # about the world z (identity orientation)
         self._vartheta[:] = pose["vartheta"]  # in place: the native poses point into it
         self._turns = pose["turns"]
         self._last_phi = x[:, 1].copy()
@@ -149,11 +149,11 @@ class BatchRunner:
     def _plate_frame(self, sel) -> tuple[Array, Array, Array, Array, Array, Array]:
         q, v = self.qpos[sel], self.qvel[sel]
         th, dth = q[:, self._hq], v[:, self._hv]
-        b, j = self._bq, self._bv
+        b = self.ball
         return (
             th,
             dth,
-            *contact.plate_frame(th, dth, q[:, b], q[:, b + 1], v[:, j], v[:, j + 1], VECTOR),
+            *contact.plate_frame(th, dth, q[:, b.x], q[:, b.y], v[:, b.vx], v[:, b.vy], VECTOR),
         )
 
     def get_states(self, ids: ArrayLike | None = None) -> Array:
@@ -172,14 +172,13 @@ class BatchRunner:
         sel = self._ids(ids)
         _, dth, _, _, vx, vy = self._plate_frame(sel)
         q, v = self.qpos[sel], self.qvel[sel]
-        i, j = self._bq + 3, self._bv + 3
-        spin = contact.ball_spin(*q[:, i : i + 4].T, *v[:, j : j + 3].T)
+        spin = contact.ball_spin(*q[:, self.ball.quat].T, *v[:, self.ball.omega].T)
         tx, ty = self._tangent[0][sel], self._tangent[1][sel]
         return contact.slip_speed(vx, vy, tx, ty, spin, dth, self.radius)
 
     def ball_heights(self, ids: ArrayLike | None = None) -> Array:
         """(n,) world heights of the ball centres [m]."""
-        return self.qpos[self._ids(ids), self._bq + 1]
+        return self.qpos[self._ids(ids), self.ball.y]
 
     def warnings(self, ids: ArrayLike | None = None) -> NDArray[np.int64]:
         """(n,) total MuJoCo warnings of each simulation so far."""

@@ -187,7 +187,7 @@ def run_episode(
     reason = done = k = drops = 0
     next_frame = 0.0
     warn, ctrl, act = sim._warnings, sim._ctrl, sim.actuator
-    qpos, iq = sim._qpos, sim.ball_qpos
+    qpos, ball_y, ball_z = sim._qpos, sim.ball.y, sim.ball.z
     floats, begin, run_steps = sim._floats, physics.begin, physics.steps
     plate_frame, ball_angle = contact.plate_frame, contact.ball_angle
     mj_kinematics = mujoco.mj_kinematics
@@ -214,7 +214,7 @@ def run_episode(
         slip = begin()
         logged = k % log_every == 0
         if logged:
-            rows.append((step * dt, *x, u, slip, float(qpos[iq + 2])))
+            rows.append((step * dt, *x, u, slip, float(qpos[ball_z])))
         if frame_interval is not None and step * dt >= next_frame - 1e-9:
             physics.store()
             mj_kinematics(m, d)  # draw the state the controller just read, not the last step's
@@ -229,7 +229,7 @@ def run_episode(
             warned=any(warn.tolist()),
             slip=slip,
             without=longest,
-            ball_y=qpos[iq + 1],
+            ball_y=qpos[ball_y],
             xp=SCALAR,
         )
         if progress is not None:

@@ -254,8 +254,7 @@ class PythonSteps:
         self.without = 0
         self.force: tuple[float, float, float, float, int] = (0.0, 0.0, 0.0, 0.0, 0)
         self._drops = 0
-        q = sim.ball_qpos
-        self._spin = slice(q + 3, q + 7), slice(sim.ball_dof + 3, sim.ball_dof + 6)
+        self._spin = sim.ball.quat, sim.ball.omega
 
     def load(self) -> None:
         self.without = self._drops = 0

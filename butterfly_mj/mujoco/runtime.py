@@ -40,6 +40,7 @@ from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.xp import SCALAR
 from butterfly_mj.mujoco import contact, rim_contact
 from butterfly_mj.mujoco.files import load_model
+from butterfly_mj.mujoco.joints import FreeJoint
 
 __all__ = ["ButterflyMujoco"]
 
@@ -72,8 +73,9 @@ class ButterflyMujoco:
         self.hinge_qpos = int(m.joint("hinge").qposadr[0]) if self.has_hinge else -1
         self.hinge_dof = int(m.joint("hinge").dofadr[0]) if self.has_hinge else -1
         self.actuator = m.actuator("plate_torque").id if self.has_hinge else -1
-        self.ball_qpos = int(m.joint("ball").qposadr[0])
-        self.ball_dof = int(m.joint("ball").dofadr[0])
+        #: the ball's free joint (named addresses in qpos and qvel)
+        self.ball = FreeJoint.of(m, "ball")
+        self.ball_qpos, self.ball_dof = self.ball.qpos, self.ball.dof
         self.ball_body = m.body("ball").id
         self.plates_body = m.body("plates").id
         self.ball_geom = m.geom("ball").id
@@ -165,12 +167,12 @@ class ButterflyMujoco:
     def _floats(self) -> tuple[float, float, float, float, float, float]:
         """(theta, theta', x, y, vx, vy) of the plates and the ball centre (world), as floats."""
         q, v = self._qpos.tolist(), self._qvel.tolist()
-        i, j = self.ball_qpos, self.ball_dof
+        b = self.ball
         if self.has_hinge:
             th, dth = q[self.hinge_qpos], v[self.hinge_dof]
         else:
             th = dth = 0.0
-        return th, dth, q[i], q[i + 1], v[j], v[j + 1]
+        return th, dth, q[b.x], q[b.y], v[b.vx], v[b.vy]
 
     def _plate_frame(self) -> tuple[float, float, float, float, float, float]:
         """(theta, theta', cx, cy, vx, vy): ball centre and velocity in the plate frame."""
@@ -276,16 +278,15 @@ class ButterflyMujoco:
         From qvel (the free joint's angular velocity is in the body frame) rather than cvel,
         which after mj_step still holds the velocity of the step's start."""
         q, v = self._qpos.tolist(), self._qvel.tolist()
-        i, j = self.ball_qpos + 3, self.ball_dof + 3
-        return contact.ball_spin(*q[i : i + 4], *v[j : j + 3])
+        return contact.ball_spin(*q[self.ball.quat], *v[self.ball.omega])
 
     def ball_z(self) -> float:
         """Out-of-plane position of the ball centre [m] (0: centred between the plates)."""
-        return float(self._qpos[self.ball_qpos + 2])
+        return float(self._qpos[self.ball.z])
 
     def ball_height(self) -> float:
         """World height of the ball centre [m]."""
-        return float(self._qpos[self.ball_qpos + 1])
+        return float(self._qpos[self.ball.y])
 
     def set_state(self, state: ArrayLike) -> None:
         """Set MuJoCo's state from (theta, phi, theta', phi'), rolling without slip, in contact."""
@@ -306,10 +307,9 @@ class ButterflyMujoco:
             d.qvel[self.hinge_dof] = dtheta
         elif theta != 0.0 or dtheta != 0.0:
             raise UserInputError("state: the plates are locked at theta = 0 in this model")
-        i, j = self.ball_qpos, self.ball_dof
-        d.qpos[i : i + 7] = [pose["x"], pose["y"], 0.0, 1.0, 0.0, 0.0, 0.0]
+        d.qpos[self.ball.pose] = [pose["x"], pose["y"], 0.0, 1.0, 0.0, 0.0, 0.0]
         # Free-joint angular velocity is in the body frame (identity orientation here).
-        d.qvel[j : j + 6] = [pose["vx"], pose["vy"], 0.0, 0.0, 0.0, pose["spin"]]
+        d.qvel[self.ball.velocity] = [pose["vx"], pose["vy"], 0.0, 0.0, 0.0, pose["spin"]]
         self._vartheta = pose["vartheta"]
         self._turns = pose["turns"]
         self._last_phi = phi

@@ -149,7 +149,7 @@ class _Kicks:
         if perturbation.plate_impulse is not None:
             self.force[:, 2] = np.asarray(perturbation.plate_impulse, dtype=float) / dt
         self.qfrc = runner.batch.bind("qfrc_applied")
-        self.dofs = [runner._bv, runner._bv + 1, runner._hv]
+        self.dofs = [runner.ball.vx, runner.ball.vy, runner._hv]
         self.active: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
 
     def start(self, k: int, alive: NDArray[np.intp]) -> None:
@@ -226,7 +226,7 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
     recorder = rule.recorder(n, end_s=n_ctrl * per_control * dt, control_period=per_control * dt)
     qacc = runner.batch.bind("qacc")
-    bv = runner._bv
+    bx, by = runner.ball.vx, runner.ball.vy  # the ball's in-plane dofs
     mass, gravity_y = params.m, -params.g
     reason = np.zeros(n, dtype=int)
     end = np.full(n, n_ctrl * per_control)
@@ -283,10 +283,10 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
                 # each period's first step, as a single episode reads its forces (less an
                 # impulse's force acting in that step).
                 tx, ty = runner.world_tangents(alive)
-                ax, ay = qacc[alive, bv], qacc[alive, bv + 1]
+                ax, ay = qacc[alive, bx], qacc[alive, by]
                 fn = mass * (-ax * ty + (ay - gravity_y) * tx)
                 if kicks is not None and kicks.active.size:
-                    fn -= -kicks.qfrc[alive, bv] * ty + kicks.qfrc[alive, bv + 1] * tx
+                    fn -= -kicks.qfrc[alive, bx] * ty + kicks.qfrc[alive, by] * tx
             if sub == 0 and kicks is not None:
                 kicks.stop()
             without[alive] = rule.count_without_contact(

@@ -42,11 +42,11 @@ def _hinge_momentum(runner: BatchRunner) -> np.ndarray:
     """Angular momentum of plates and ball about the hinge (world z) [N m s]."""
     p = runner.params
     q, v = runner.qpos, runner.qvel
-    b, j = runner._bq, runner._bv
-    x, y, vx, vy = q[:, b], q[:, b + 1], v[:, j], v[:, j + 1]
+    b = runner.ball
+    x, y, vx, vy = q[:, b.x], q[:, b.y], v[:, b.vx], v[:, b.vy]
     # the ball's spin about world z: its body angular velocity (qvel) turned into the world
-    qw, qx, qy, qz = (q[:, b + 3 + k] for k in range(4))
-    om = v[:, j + 3 : j + 6]
+    qw, qx, qy, qz = q[:, b.quat].T
+    om = v[:, b.omega]
     wz = 2 * (qx * qz - qw * qy) * om[:, 0] + 2 * (qy * qz + qw * qx) * om[:, 1]
     wz = wz + (1 - 2 * (qx * qx + qy * qy)) * om[:, 2]
     return p.J_p * v[:, runner._hv] + p.m * (x * vy - y * vx) + p.J_b * wz
@@ -68,7 +68,7 @@ def test_an_impulse_changes_the_angular_momentum_about_the_hinge_by_its_moment(p
     ids = np.arange(n)
     runner.update_contact_geometry(ids)
     before = _hinge_momentum(runner)
-    x, y = runner.qpos[:, runner._bq].copy(), runner.qpos[:, runner._bq + 1].copy()
+    x, y = runner.qpos[:, runner.ball.x].copy(), runner.qpos[:, runner.ball.y].copy()
     kicks.start(0, ids)
     runner.advance(np.zeros(n), ids)
     kicks.stop()
