@@ -13,6 +13,12 @@ the command of the same purpose does, with the same defaults:
 ``mujoco_model(params)``          the compiled model (``butterfly-mj mjcf`` writes its folder)
 ================================  ==========================================
 
+Disk cache: ``plan``, ``mujoco_model`` and the geometry tables they build keep their results in
+the set-up cache (:mod:`butterfly_mj.cache`: the user cache folder, keyed by every input and the
+source code), so a second call is fast; ``BUTTERFLY_MJ_CACHE=off`` or
+``butterfly_mj.cache.configure(enabled=False)`` keeps everything in memory.
+``controllers.stabilize`` writes to it only with ``cache=True``.
+
 Example (``butterfly-mj episode`` weights z ten times more than the report's Q = I; both are
 stabilising, see :data:`controllers.EPISODE_Q`):
 
@@ -69,7 +75,7 @@ def plan(params: RobotParams, vhc: str = "designed", **orbit: float) -> Periodic
     """The periodic orbit of a preset (``designed``, ``designed-robust``, ``surov2015``,
     ``report``, or ``family`` with ``a``, ``b``, ``phidot0``) on ``params``; ``orbit`` overrides
     ``a``, ``b``, ``phi0``, ``phidot0``. Refuses (:class:`UserInputError`) a VHC or speed that
-    gives no rotation."""
+    gives no rotation. Writes the orbit to the set-up cache (see the module docstring)."""
     return OrbitSpec(vhc, **orbit).plan(params)
 
 
@@ -143,5 +149,6 @@ def contact_forces(log: EpisodeLog) -> dict[str, NDArray[np.float64]]:
 def mujoco_model(params: RobotParams, **variant: Any) -> ButterflyMujoco:
     """The MuJoCo simulation of ``params`` (the packaged model for the default robot, else a
     generated and cached variant); ``variant``: ``plates_locked``, ``torque_limit``,
-    ``contact`` (:class:`~butterfly_mj.mujoco.settings.ContactSettings`)."""
+    ``contact`` (:class:`~butterfly_mj.mujoco.settings.ContactSettings`). A variant's generated
+    model folder is kept in the set-up cache (see the module docstring)."""
     return ButterflyMujoco.from_params(params, **variant)

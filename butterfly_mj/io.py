@@ -23,7 +23,13 @@ import numpy as np
 
 from butterfly_mj.errors import UserInputError
 
+#: The one progress signature of the library: called with how many units of work (control
+#: steps, episode-steps, episodes, grid points: each function's docstring says which) were done
+#: since its last call. The command line turns it into a bar; the library never draws one.
+Progress = Callable[[int], None]
+
 __all__ = [
+    "Progress",
     "Report",
     "atomic_path",
     "write_json",

@@ -26,9 +26,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from butterfly_mj import cache
+from butterfly_mj import cache as setup_cache
 from butterfly_mj.errors import NoSolution, UserInputError
 from butterfly_mj.fields import check, setting
+from butterfly_mj.io import to_jsonable
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
@@ -49,7 +50,6 @@ __all__ = [
     "Stabilization",
     "ControlSettings",
     "stabilize",
-    "synthesize",
     "SOLVERS",
 ]
 
@@ -158,23 +158,26 @@ def _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period, ext
 
 def stabilize(
     orbit: PeriodicOrbit,
+    settings: ControlSettings | None = None,
     *,
-    solver: str = "reference",
-    Q: Array | None = None,
-    gamma: float = 1.0,
-    fourier: int = 40,
-    samples: int = 1000,
-    n_time: int = 4000,
-    torque_limit: float | None = None,
-    lyapunov_segments: int = 200,
-    gains: str = "sampled",
-    hold: float = 1e-3,
+    cache: bool = False,
+    **options: Any,
 ) -> Stabilization:
-    """Periodic gains for the orbit's transverse linearisation, verified by Floquet analysis.
+    """Periodic gains for the orbit's transverse linearisation, verified by Floquet analysis:
+    the one synthesis entry.
+
+    The gains are set by ``settings`` (:class:`ControlSettings`, as the command line's
+    options), by keyword ``options`` (below), or both (the options override the settings).
+    ``cache=True`` takes them from the set-up cache when they were
+    solved before with the same robot, orbit and options (:mod:`butterfly_mj.cache`; the
+    command line does); by default nothing is written to disk.
 
     Parameters
     ----------
     orbit : PeriodicOrbit
+    settings : ControlSettings, optional
+    cache : bool
+        Read and write the set-up cache (default False: nothing on disk).
     solver : {"reference", "lmi", "lyapunov"}
     Q : ndarray, shape (3, 3), optional
         State weight of the LQR (default identity); must be positive definite.
@@ -195,6 +198,43 @@ def stabilize(
         multipliers. ``continuous`` gains are checked in continuous time.
     hold : float
         The hold (control) period [s] of ``sampled`` gains.
+
+    Examples
+    --------
+    >>> from butterfly_mj.model.params import RobotParams
+    >>> from butterfly_mj.planning.presets import orbit_from_preset
+    >>> orbit = orbit_from_preset(RobotParams(), "designed")
+    >>> a = stabilize(orbit, ControlSettings(Q=(1.0, 1.0, 10.0)))
+    >>> b = stabilize(orbit, Q=np.diag([1.0, 1.0, 10.0]))
+    >>> bool(np.array_equal(a.K, b.K))
+    True
+    """
+    kwargs = {} if settings is None else settings.solver_options()
+    kwargs.update(options)
+    if not cache:
+        return _solve_gains(orbit, **kwargs)
+    inputs = {"params": orbit.reduced.params.to_dict(), "orbit": orbit.describe(),
+              "options": to_jsonable(kwargs)}  # fmt: skip
+    return setup_cache.cached("gains", inputs, lambda: _solve_gains(orbit, **kwargs))
+
+
+def _solve_gains(
+    orbit: PeriodicOrbit,
+    *,
+    solver: str = "reference",
+    Q: Array | None = None,
+    gamma: float = 1.0,
+    fourier: int = 40,
+    samples: int = 1000,
+    n_time: int = 4000,
+    torque_limit: float | None = None,
+    lyapunov_segments: int = 200,
+    gains: str = "sampled",
+    hold: float = 1e-3,
+) -> Stabilization:
+    """The gains of :func:`stabilize`, solved (no cache): every option.
+
+    See :func:`stabilize` for the options.
     """
     if solver not in SOLVERS:
         raise UserInputError(f"--solver: expected one of {', '.join(SOLVERS)}, got {solver!r}")
@@ -311,6 +351,13 @@ class ControlSettings:
                 f"--fourier/--samples: need N >= 2M + 1, got M = {self.fourier}, N = {self.samples}"
             )
 
+    def solver_options(self) -> dict[str, Any]:
+        """These settings as the keyword options of :func:`stabilize`."""
+        return {"solver": self.solver, "Q": np.diag(self.Q), "gamma": self.gamma,
+                "fourier": self.fourier, "samples": self.samples,
+                "torque_limit": self.torque_limit, "gains": self.gains,
+                "hold": 1.0 / self.control_rate}  # fmt: skip
+
     @classmethod
     def parse_Q(cls, text: str) -> tuple[float, float, float]:
         """Q from "q1,q2,q3"."""
@@ -321,29 +368,3 @@ class ControlSettings:
         if len(values) != 3:
             raise UserInputError(f"--Q {text!r}: expected three numbers q1,q2,q3")
         return values  # type: ignore[return-value]
-
-
-def synthesize(orbit: PeriodicOrbit, settings: ControlSettings | None = None) -> Stabilization:
-    """:func:`stabilize` with ``settings``, from the set-up cache when it was solved before
-    (the key holds the robot's parameters, the orbit and every setting)."""
-    settings = settings or ControlSettings()
-    inputs = {
-        "params": orbit.reduced.params.to_dict(),
-        "orbit": orbit.describe(),
-        "settings": dataclasses.asdict(settings),
-    }
-
-    def compute() -> Stabilization:
-        return stabilize(
-            orbit,
-            solver=settings.solver,
-            Q=np.diag(settings.Q),
-            gamma=settings.gamma,
-            fourier=settings.fourier,
-            samples=settings.samples,
-            torque_limit=settings.torque_limit,
-            gains=settings.gains,
-            hold=1.0 / settings.control_rate,
-        )
-
-    return cache.cached("gains", inputs, compute)

@@ -58,14 +58,17 @@ def test_a_signal_inside_an_import_is_raised_once_the_import_is_done():
     import time
     import types
 
-    from butterfly_mj.io import interrupt_on_signals, received_signal
+    from butterfly_mj.io import interrupt_on_signals, received_signal, record_signal
 
     code = compile("pass", "<frozen importlib._bootstrap>", "exec")
     in_import = types.SimpleNamespace(f_code=code, f_back=None)
-    with interrupt_on_signals():
-        handler = signal.getsignal(signal.SIGTERM)
-        handler(signal.SIGTERM, in_import)  # not raised here, inside the "import"
-        assert received_signal() == signal.SIGTERM
-        with pytest.raises(KeyboardInterrupt):
-            time.sleep(1.0)  # raised by the deferred alarm, well before the second
+    try:
+        with interrupt_on_signals():
+            handler = signal.getsignal(signal.SIGTERM)
+            handler(signal.SIGTERM, in_import)  # not raised here, inside the "import"
+            assert received_signal() == signal.SIGTERM
+            with pytest.raises(KeyboardInterrupt):
+                time.sleep(1.0)  # raised by the deferred alarm, well before the second
+    finally:
+        record_signal(None)  # a recorded signal makes every later commit in this process refuse
     assert signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None, signal.default_int_handler)

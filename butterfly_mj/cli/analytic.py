@@ -22,11 +22,11 @@ def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1", rate: b
 
 def synthesize_from(args: argparse.Namespace, params):
     """(orbit, Stabilization) for the orbit and controller options of ``args``."""
-    from controllers.synthesis import ControlSettings, synthesize
+    from controllers.synthesis import ControlSettings, stabilize
 
     settings = from_args(ControlSettings, args, Q=ControlSettings.parse_Q(args.Q))
     orbit = orbit_spec(args).plan(params)  # settings are validated before the orbit is planned
-    return orbit, synthesize(orbit, settings)
+    return orbit, stabilize(orbit, settings, cache=True)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -70,8 +70,14 @@ def cmd_design(args: argparse.Namespace) -> int:
     box = parse_box(args.box)  # checked even without --robust: a typo is refused before the search
     settings = from_args(DesignSettings, args, robust_box=box if args.robust else (),
                          families=args.families)  # fmt: skip
-    kw = dict(top=args.top, progress=not args.no_progress, refine=not args.no_refine)
-    return deliver(args, design_report(params_from(args), settings, **kw), quiet=True)
+    from tqdm import tqdm
+
+    from butterfly_mj.planning.design import grid_size
+
+    with tqdm(total=grid_size(settings), desc="design", disable=args.no_progress) as bar:
+        report = design_report(params_from(args), settings, top=args.top, progress=bar.update,
+                               refine=not args.no_refine)  # fmt: skip
+    return deliver(args, report, quiet=True)
 
 
 def cmd_stabilize(args: argparse.Namespace) -> int:

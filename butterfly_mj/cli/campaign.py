@@ -24,22 +24,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from butterfly_mj.io import Report
     from butterfly_mj.runs.campaign import load_spec
     from butterfly_mj.runs.campaign_run import run_campaign
-    from controllers.synthesis import ControlSettings, synthesize
+    from controllers.synthesis import ControlSettings, stabilize
 
     spec = load_spec(args.spec)
-    controller = synthesize(spec.orbit(), ControlSettings(**spec.control_settings())).controller
+    settings = ControlSettings(**spec.control_settings())
+    controller = stabilize(spec.orbit(), settings, cache=True).controller
     out = args.out or Path("renders") / "campaigns" / spec.name
     with tqdm(total=spec.size, desc=spec.name, unit="ep", disable=args.no_progress) as bar:
         counts: dict[str, int] = {}
 
-        def progress(n: int, columns) -> None:
+        def count(columns) -> None:
             for verdict in columns["verdict"].tolist():
                 counts[verdict] = counts.get(verdict, 0) + 1
             bar.set_postfix(counts, refresh=False)
-            bar.update(n)
 
         kw = dict(engine=args.engine, workers=args.workers, scheduler=args.scheduler)
-        kw.update(model=args.model, resume=args.resume, progress=progress)
+        kw.update(model=args.model, resume=args.resume, progress=bar.update, on_chunk=count)
         summary = run_campaign(spec, controller, out, **kw)
     return deliver(args, Report(f"campaign run {spec.name}", {**summary, "out": str(out)}))
 

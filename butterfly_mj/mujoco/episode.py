@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from butterfly_mj.control import Controller, as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
-from butterfly_mj.io import to_jsonable
+from butterfly_mj.io import Progress, to_jsonable
 from butterfly_mj.model.dynamics import ExcessiveModel, contact_forces
 from butterfly_mj.model.xp import SCALAR
 from butterfly_mj.mujoco import contact
@@ -134,7 +134,7 @@ def run_episode(
     *,
     frame_callback: Callable[[ButterflyMujoco, float, Array], None] | None = None,
     frame_interval_s: float | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
     period_s: float | None = None,
     native: bool = True,

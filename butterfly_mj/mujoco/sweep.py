@@ -23,7 +23,6 @@ the wedged ball's out-of-plane friction holds it).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -31,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from butterfly_mj.control import as_controller
+from butterfly_mj.io import Progress
 from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import (
@@ -192,7 +192,7 @@ def run_sweep(
     *,
     batch_size: int = 1024,
     nthread: int = 0,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
     perturbation: Perturbation | None = None,
 ) -> SweepResult:
     """One episode from each initial state (n, 4); see the module docstring. ``perturbation``:

@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
-from tqdm import tqdm
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
+from butterfly_mj.io import Progress
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.planning.feasibility import orbit_feasibility
@@ -312,14 +312,20 @@ def _grid_points(settings: DesignSettings) -> list[tuple[str, float, float]]:
     return points
 
 
+def grid_size(settings: DesignSettings | None = None) -> int:
+    """Grid candidates the search of ``settings`` evaluates."""
+    return len(_grid_points(settings or DesignSettings()))
+
+
 def design_orbit(
     params: RobotParams,
     settings: DesignSettings | None = None,
     *,
-    progress: bool = True,
+    progress: Progress | None = None,
     refine: bool = True,
 ) -> tuple[Candidate | None, list[Candidate]]:
-    """Search the families for the feasible orbit with the lowest max phi'.
+    """Search the families for the feasible orbit with the lowest max phi'; ``progress`` is
+    called with 1 per grid candidate evaluated (:func:`grid_size` of them).
 
     Returns
     -------
@@ -331,10 +337,11 @@ def design_orbit(
     """
     settings = settings or DesignSettings()
     geometry = RimGeometry.from_params(params)
-    table = [
-        evaluate_candidate(params, geometry, fam, a, b, settings)
-        for fam, a, b in tqdm(_grid_points(settings), desc="design", disable=not progress)
-    ]
+    table = []
+    for fam, a, b in _grid_points(settings):
+        table.append(evaluate_candidate(params, geometry, fam, a, b, settings))
+        if progress is not None:
+            progress(1)
     # Feasible first (slowest first); then, for a robust search, those failing fewest corners.
     table.sort(key=lambda c: (not c.feasible, c.corners_failing or 99 * (not c.feasible),
                               c.phidot_max))  # fmt: skip

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.planning.design import DesignSettings, design_orbit, format_table
 from butterfly_mj.planning.feasibility import FeasibilityBounds, orbit_summary
@@ -43,7 +43,7 @@ def design_report(
     settings: DesignSettings,
     *,
     top: int = 10,
-    progress: bool = True,
+    progress: Progress | None = None,
     refine: bool = True,
 ) -> Report:
     """The orbit design search: the best candidate and the ``top`` grid candidates."""

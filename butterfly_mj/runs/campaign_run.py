@@ -25,7 +25,7 @@ import numpy as np
 
 from butterfly_mj.cache import source_fingerprint
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.io import atomic_path
+from butterfly_mj.io import Progress, atomic_path
 from butterfly_mj.mujoco.episode import check_control_period
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.sweep import Perturbation, run_sweep
@@ -58,7 +58,7 @@ MANIFEST = "_manifest.json"  # a leading _: Parquet readers skip it
 
 def run_chunk(
     spec: CampaignSpec, chunk: Chunk, controller, model: str = "mujoco", plant=None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, np.ndarray]:  # fmt: skip
     """The result columns of one chunk (pure: the same inputs give the same columns anywhere);
     ``model="analytic"``: :func:`_analytic_columns` instead of MuJoCo. ``plant``: the
@@ -293,7 +293,8 @@ def run_campaign(
     scheduler: str | None = None,
     resume: bool = False,
     model: str = "mujoco",
-    progress: Callable[[int, dict[str, np.ndarray]], None] | None = None,
+    progress: Progress | None = None,
+    on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
 ) -> dict[str, Any]:
     """Run (or finish) the campaign ``spec`` into the dataset folder ``out``.
 
@@ -307,8 +308,10 @@ def run_campaign(
     engine : {"local", "dask"}
         Processes on this machine (``workers``, default the CPU count) or the Dask scheduler at
         ``scheduler`` (``None``: a local cluster).
-    progress : callable, optional
-        Called with (episodes, columns) after each chunk.
+    progress : Progress, optional
+        Called with the episodes of each chunk written.
+    on_chunk : callable, optional
+        Called with each chunk's result columns as it is written (a live verdict count).
 
     Returns
     -------
@@ -328,8 +331,10 @@ def run_campaign(
     workers = workers or os.cpu_count() or 1
     for number, columns in _results(engine, tasks, workers, scheduler):
         _write_chunk(out, number, columns)
+        if on_chunk is not None:
+            on_chunk(columns)
         if progress is not None:
-            progress(len(columns["episode"]), columns)
+            progress(len(columns["episode"]))
     return {"chunks": len(chunks), "chunks_run": len(tasks), "chunks_skipped": len(done),
             "episodes": spec.size, "timestep_s": _timestep_of(spec, model)}  # fmt: skip
 
@@ -349,7 +354,7 @@ def run_in_memory(
     *,
     plant=None,
     workers: int | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, np.ndarray]:
     """The columns of every chunk of ``spec`` (MuJoCo, local engine) on ``plant`` (default
     the spec's), sorted by episode, with no dataset written: what a short campaign such as

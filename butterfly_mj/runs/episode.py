@@ -20,14 +20,13 @@ Example
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from butterfly_mj.fields import check, setting
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.log import EpisodeLog
@@ -145,7 +144,7 @@ def run_mujoco_episode(
     sensor: SensorSettings | None = None,
     camera: CameraModel | None = None,
     video: VideoSettings | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
     timestep: float | None = None,
 ) -> tuple[dict[str, Any], EpisodeLog]:

@@ -20,12 +20,11 @@ import dataclasses
 import math
 import multiprocessing
 import os
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.runs.episode import SensorSettings, run_mujoco_episode
 from butterfly_mj.sensing.camera_model import CameraModel
@@ -107,7 +106,7 @@ def _episode(job) -> dict[str, Any]:
 
 def budget(params, orbit, controller, config: EpisodeConfig, runs: list[CameraModel], *,
            rendered: list[tuple[CameraModel, tuple[int, int]]] = (), workers: int | None = None,
-           progress: Callable[[int], None] | None = None) -> dict[str, Any]:  # fmt: skip
+           progress: Progress | None = None) -> dict[str, Any]:  # fmt: skip
     """Run every camera model (and the rendered checks) from rest; see the module docstring."""
     model_sensor = SensorSettings(sensor="camera-model")
     jobs = [(params, orbit, controller, config, c, model_sensor) for c in runs]

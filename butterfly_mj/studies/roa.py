@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.io import Outputs, Report
+from butterfly_mj.io import Outputs, Progress, Report
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.mujoco.sweep import SweepResult, run_sweep
 from butterfly_mj.runs.campaign import CampaignSpec, spec_from_text
@@ -104,7 +103,7 @@ def sweep(
     *,
     config: EpisodeConfig | None = None,
     batch_size: int = 1024,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> ROAResult:
     """Simulate every initial state under ``controller`` (vectorised, with ``transverse``) in
     this process; an episode is attracted by the rule of single episodes with the same
@@ -143,7 +142,7 @@ def campaign_sweep(
     config: EpisodeConfig,
     *,
     workers: int | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> ROAResult:
     """The report's grid (``points`` per range) as the ``roa-report`` campaign on the robot
     ``params`` (``model``: its compiled MuJoCo model, for the time step), local engine: one
@@ -175,7 +174,7 @@ def roa_report(
     *,
     points: int = 11,
     config: EpisodeConfig | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
     workers: int | None = None,
 ) -> Report:
     """The ``butterfly-mj roa`` report on the report's grid with ``points`` per range: the

@@ -184,7 +184,7 @@ def test_a_computation_without_an_answer_exits_1(monkeypatch, capsys):
     def fail(*args, **kwargs):
         raise synthesis.StabilizationError("the closed loop is not stable (spectral radius 1.2)")
 
-    monkeypatch.setattr(synthesis, "synthesize", fail)
+    monkeypatch.setattr(synthesis, "stabilize", fail)
     assert main(["stabilize"]) == 1
     err = capsys.readouterr().err
     assert "no solution" in err and "spectral radius 1.2" in err

@@ -146,7 +146,7 @@ def test_design_picks_the_lowest_admissible_level_and_meets_every_bound(params, 
     settings = DesignSettings(
         report_a=(-0.6, -0.55, 2), report_b=(-0.12, -0.1, 2), surov_a=(-0.03, -0.02, 2)
     )
-    best, table = design_orbit(params, settings, progress=False, refine=False)
+    best, table = design_orbit(params, settings, refine=False)
     assert best.feasible and best in table
     vhc = make_vhc(best.family, best.a, best.b, geometry)
     reduced = ReducedDynamics(params, vhc, geometry)
