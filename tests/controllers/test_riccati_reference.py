@@ -3,9 +3,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 from scipy.linalg import solve_continuous_are
 
-from butterfly_mj.planning.orbit import plan_orbit
-from butterfly_mj.planning.reduced import ReducedDynamics
-from butterfly_mj.planning.vhc import Surov2015
+from butterfly_mj.planning.presets import orbit_from_preset
 from controllers.floquet import floquet, monodromy
 from controllers.riccati_reference import solve_periodic_riccati
 from controllers.transverse import TransverseModel
@@ -27,7 +25,7 @@ def test_constant_system_gives_the_algebraic_riccati_solution():
 
 @pytest.fixture(scope="module")
 def solved(params, geometry):
-    orbit = plan_orbit(ReducedDynamics(params, Surov2015(-0.03, geometry), geometry), 0.0, 0.975)
+    orbit = orbit_from_preset(params, "surov2015")
     tm = TransverseModel(orbit)
     t, A, B = tm.linearization_in_time(4000)
     return orbit, t, A, B, solve_periodic_riccati(t, A, B, np.eye(3), 1.0, orbit.period)

@@ -34,7 +34,12 @@ def test_periodic_discrete_riccati_of_a_constant_system_is_the_dare():
     P = solve_discrete_are(data["Phi"][0], data["G"][0][:, None], data["Qd"][0],
                            np.array([[data["Rd"][0]]]), s=data["Md"][0][:, None])  # fmt: skip
     np.testing.assert_allclose(sol.P[0], P, rtol=1e-7)
-    assert np.max(np.abs(sol.multipliers)) < 1
+    # The DARE's own gain closes the loop x+ = (Phi - G K) x each hold: over the period's 100
+    # holds the multipliers are its eigenvalues to the 100th power (magnitudes, sorted).
+    Phi, G, Rd, Md = data["Phi"][0], data["G"][0][:, None], data["Rd"][0], data["Md"][0][:, None]
+    K = np.linalg.solve(Rd + G.T @ P @ G, G.T @ P @ Phi + Md.T)
+    expected = np.sort(np.abs(np.linalg.eigvals(Phi - G @ K)) ** 100)
+    np.testing.assert_allclose(np.sort(np.abs(sol.multipliers)), expected, rtol=1e-6)
 
 
 def _hold_residual(params, orbit, gains, hold):

@@ -4,18 +4,14 @@ import pytest
 from butterfly_mj.planning.orbit import plan_orbit
 from butterfly_mj.planning.presets import PRESETS, make_vhc
 from butterfly_mj.planning.reduced import ReducedDynamics
-from butterfly_mj.planning.vhc import Surov2015
 from controllers.floquet import floquet, monodromy
 from controllers.transverse import TransverseModel
 
 
 @pytest.fixture(scope="module", params=["surov2015", "designed"])
 def transverse(request, params, geometry):
-    if request.param == "surov2015":
-        vhc, phidot0 = Surov2015(-0.03, geometry), 0.975
-    else:
-        p = PRESETS["designed"]
-        vhc, phidot0 = make_vhc(p.family, p.a, p.b, geometry), p.phidot0
+    p = PRESETS[request.param]
+    vhc, phidot0 = make_vhc(p.family, p.a, p.b, geometry), p.phidot0
     return TransverseModel(plan_orbit(ReducedDynamics(params, vhc, geometry), 0.0, phidot0))
 
 

@@ -116,8 +116,14 @@ def test_control_rate_holds_the_torque_and_log_every_thins_the_log(sim, designed
 def test_early_termination_is_recorded(sim, designed, controller, config, reason):
     log = run_episode(sim, controller, designed.state(np.array(0.0)), config)
     assert log.terminated_reason in reason
-    assert log.summary()["verdict"] == log.terminated_reason
     assert log.t[-1] < config.duration - 0.1
+    # the reason is borne out by what the log recorded at its end
+    if log.terminated_reason == "slip":
+        assert log.slip[-1] > config.slip_threshold
+    elif log.terminated_reason == "lost_contact":
+        assert log.contacts[-1] == 0
+    else:
+        assert log.state[-1, 3] != log.state[0, 3]  # the ball fell: it did not stay put
 
 
 def test_a_non_finite_torque_ends_the_episode_as_diverged(sim, designed):

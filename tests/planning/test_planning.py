@@ -16,7 +16,9 @@ from butterfly_mj.planning.vhc import ReportFamily, Surov2015
 
 @pytest.fixture(scope="module")
 def surov(params, geometry):
-    return plan_orbit(ReducedDynamics(params, Surov2015(-0.03, geometry), geometry), 0.0, 0.975)
+    p = PRESETS["surov2015"]
+    vhc = Surov2015(p.a, geometry)
+    return plan_orbit(ReducedDynamics(params, vhc, geometry), p.phi0, p.phidot0)
 
 
 @pytest.fixture(scope="module")
@@ -181,13 +183,28 @@ def test_a_search_candidate_is_the_cross_checked_orbit(params, geometry):
     assert orbit.phidot_mismatch < 1e-6
 
 
-def test_cli_design_with_refinement(tmp_path):
+def test_cli_design_with_refinement(tmp_path, params, geometry):
     out = tmp_path / "design.json"
     argv = ["design", "--families", "surov2015", "--top", "3", "--no-progress", "--json", str(out)]
     assert main(argv) == 0
     data = json.loads(out.read_text())
-    grid_best = min(c["phidot_max"] for c in data["candidates"] if c["feasible"])
-    assert data["best"]["feasible"] and data["best"]["phidot_max"] <= grid_best
+    best = data["best"]
+    # A local optimum, checked apart from the search: re-evaluated alone, the reported orbit is
+    # feasible with the reported speed, and each neighbour a +- 1e-3 is infeasible or faster.
+    settings = DesignSettings()
+    again = evaluate_candidate(params, geometry, "surov2015", best["a"], 0.0, settings)
+    assert again.feasible and again.phidot_max == pytest.approx(best["phidot_max"], rel=1e-3)
+    for a in (best["a"] - 1e-3, best["a"] + 1e-3):
+        near = evaluate_candidate(params, geometry, "surov2015", a, 0.0, settings)
+        assert not near.feasible or near.phidot_max >= best["phidot_max"] - 1e-9
     # The package's designed preset is the refined optimum of this very search.
     assert data["best"]["a"] == pytest.approx(PRESETS["designed"].a, abs=5e-4)
     assert main(["design", "--fn-min", "-1"]) == 2
+
+
+def test_the_surov2015_preset_is_the_cited_orbit():
+    """The one place the paper's numbers are written in the tests: Surov et al., ICRA 2015, as
+    the report's eq. 3.10 quotes them (a = -0.03, on the orbit through phi = 0 at 0.975 rad/s);
+    every other test takes them from the preset."""
+    p = PRESETS["surov2015"]
+    assert (p.family, p.a, p.b, p.phi0, p.phidot0) == ("surov2015", -0.03, 0.0, 0.0, 0.975)

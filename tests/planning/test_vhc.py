@@ -15,7 +15,7 @@ PHI = np.linspace(-1.0, 7.0, 101)
 
 FAMILIES = [
     lambda g: ReportFamily(0.3, -0.1),
-    lambda g: Surov2015(-0.03, g),
+    lambda g: Surov2015(PRESETS["surov2015"].a, g),
     lambda g: ArctanFamily(),
 ]
 
@@ -40,7 +40,7 @@ def test_plates_turn_once_per_lap(geometry, make):
 
 def test_surov_constraint_tilts_the_track_as_specified(geometry):
     """Eq. 3.10: the world angle of the rim tangent at the ball is arctan(a sin(2 phi - pi))."""
-    vhc = Surov2015(-0.03, geometry)
+    vhc = Surov2015(PRESETS["surov2015"].a, geometry)
     th, _, _ = vhc.evaluate(PHI)
     tau = geometry.evaluate(PHI).tau
     world = np.arctan2(

@@ -6,6 +6,7 @@ import pytest
 from butterfly_mj.cli import main
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
+from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.outcome import METRICS
 from butterfly_mj.studies.roa import report_grid, sweep
@@ -67,17 +68,26 @@ def test_a_sweep_and_single_episodes_give_the_same_outcomes(params, designed, co
             assert np.isfinite(values).any(), name  # compared, not NaN to NaN
 
 
-def test_cli_roa_small_grid(tmp_path):
+def test_cli_roa_small_grid(tmp_path, params, controller):
     out = tmp_path / "roa.json"
     argv = ["roa", "--points", "3", "--duration", "3", "--json", str(out), "--no-progress"]
     assert main(argv + ["--log", str(tmp_path / "roa")]) == 0
     data = json.loads(out.read_text())
     assert data["n_initial"] == 135
     assert sum(data["verdicts"].values()) == 135
-    assert data["n_attracted"] == data["verdicts"]["attracted"]
     # q = 0 at rest is on every odd grid and is attracted (the report's start-up claim)
     assert data["rest_attracted"] is True and data["n_attracted"] >= 1
     with np.load(tmp_path / "roa.npz") as log:
-        assert log["verdict"].shape == (135,)
-        assert np.sum(log["verdict"] == "attracted") == data["n_attracted"]
+        states, verdicts = log["states"], log["verdict"]
+    assert verdicts.shape == (135,) and np.sum(verdicts == "attracted") == data["n_attracted"]
+    # The campaign's verdicts, re-judged apart: single episodes from an attracted start and
+    # two failing ones get the verdicts the worker processes gave them.
+    sim = ButterflyMujoco(params, load_model(params, timestep=data["timestep_s"]))
+    picks = [
+        np.flatnonzero(verdicts == "attracted")[0],
+        *np.flatnonzero(verdicts != "attracted")[:2],
+    ]
+    for i in picks:
+        log = run_episode(sim, controller, states[i], EpisodeConfig(duration=3.0))
+        assert log.outcome().verdict[0] == verdicts[i], i
     assert main(["roa", "--duration", "0.5", "--no-progress"]) == 2
