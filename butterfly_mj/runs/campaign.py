@@ -393,6 +393,9 @@ def load_spec(path: str | Path) -> CampaignSpec:
     except (FileNotFoundError, IsADirectoryError):
         shipped = ", ".join(sorted(p.stem for p in SPECS_DIR.glob("*.toml")))
         raise UserInputError(f"SPEC {path}: no such file (shipped specs: {shipped})") from None
+    except UnicodeDecodeError as exc:
+        raise UserInputError(f"SPEC {path}: not UTF-8 text at byte {exc.start} (a spec is"
+                             " TOML)") from None  # fmt: skip
     return spec_from_text(text, str(path))
 
 

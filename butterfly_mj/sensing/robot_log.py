@@ -131,8 +131,14 @@ def _smoothed(t: Array, y: Array, window_s: float, derivatives: int, dt: float |
 
 
 def _columns_from_csv(path: Path) -> dict[str, Array]:
-    with path.open(newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError as exc:
+        raise UserInputError(
+            f"log {path}: not UTF-8 text at byte {exc.start} (a csv log is text; is it a"
+            " binary file?)"
+        ) from None
     if not rows:
         raise UserInputError(f"log {path}: empty")
     header = [h.strip() for h in rows[0]]
@@ -153,7 +159,9 @@ def _columns_from_csv(path: Path) -> dict[str, Array]:
 
 def _columns_from_ntnu(path: Path) -> dict[str, Array]:
     rows: list[dict[str, float]] = []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    # Bytes that are not UTF-8 (a terminal recording's locale date) are not in the records.
+    text = path.read_text(encoding="utf-8", errors="replace")
+    for number, line in enumerate(text.splitlines(), start=1):
         match = _NTNU_LINE.match(line)
         if not match:
             continue
@@ -191,6 +199,8 @@ def read_log(
     path = Path(path)
     if fmt not in FORMATS:
         raise UserInputError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    if path.is_dir():
+        raise UserInputError(f"log {path}: is a folder, expected a log file")
     if not path.is_file():
         raise UserInputError(f"log {path}: no such file")
     cols = _columns_from_csv(path) if fmt == "csv" else _columns_from_ntnu(path)

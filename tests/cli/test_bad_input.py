@@ -6,6 +6,7 @@ that take them. Every case must be refused before any work starts, so the whole 
 seconds.
 """
 
+import math
 import os
 
 import pytest
@@ -122,6 +123,43 @@ ONE_COMMAND = [
     ("mjcf", "torque limit zero", ["--torque-limit", "0"], "--torque-limit"),
     ("verify", "scenario unknown", [], "scenario"),
 ]
+#: The commands that read the lab's logs, campaign specs and datasets: (id, argv, the name the
+#: message must give).
+FILE_INPUTS = [
+    *[
+        (f"{cmd}: {name}", [cmd, *argv], flag)
+        for cmd in ("replay", "fit")
+        for name, argv, flag in [
+            ("log missing", ["nowhere.csv"], "nowhere.csv"),
+            ("log is a folder", ["a_folder"], "a_folder"),
+            ("log binary", ["binary.toml"], "not UTF-8"),
+            ("log not csv", ["broken.toml"], "no 't' column"),
+            ("log empty", ["empty.csv"], "empty"),
+            ("log unknown column", ["unknown.csv"], "unknown columns"),
+            ("log not ntnu", ["--format", "ntnu", "good.csv"], "--format csv"),
+            ("format unknown", ["--format", "xlsx", "good.csv"], "--format"),
+            ("horizon zero", ["--horizon", "0", "good.csv"], "--horizon"),
+            ("horizon huge", ["--horizon", "20", "good.csv"], "--horizon"),
+            ("camera delay negative", ["--camera-delay", "-1", "good.csv"], "--camera-delay"),
+            ("json suffix", ["--json", "out.txt", "good.csv"], "--json"),
+            ("plot is a file", ["--plot", "a_file", "good.csv"], "--plot"),
+        ]
+    ],
+    ("replay: engine unknown", ["replay", "--engine", "bullet", "good.csv"], "--engine"),
+    ("fit: free unknown", ["fit", "--free", "mass", "good.csv"], "--free"),
+    ("fit: holdout one", ["fit", "--holdout", "1", "good.csv"], "--holdout"),
+    ("campaign run: spec missing", ["campaign", "run", "nowhere.toml"], "SPEC nowhere.toml"),
+    ("campaign run: spec binary", ["campaign", "run", "binary.toml"], "not UTF-8"),
+    ("campaign run: spec not TOML", ["campaign", "run", "broken.toml"], "not valid TOML"),
+    ("campaign run: unknown column", ["campaign", "run", "column.toml"], "mass"),
+    ("campaign run: unknown base key", ["campaign", "run", "base.toml"], "[base]"),
+    ("campaign run: workers zero", ["campaign", "run", "quick", "--workers", "0"], "--workers"),
+    ("campaign run: engine unknown", ["campaign", "run", "quick", "--engine", "ray"], "--engine"),
+    ("campaign run: json suffix", ["campaign", "run", "quick", "--json", "q.txt"], "--json"),
+    ("campaign report: folder missing", ["campaign", "report", "nowhere"], "DIR nowhere"),
+    ("campaign report: not a dataset", ["campaign", "report", "a_folder"], "not a campaign"),
+    ("campaign compare: one missing", ["campaign", "compare", "a_folder", "nowhere"], "DIR"),
+]
 
 
 def _cases():
@@ -146,6 +184,15 @@ def workdir(tmp_path, monkeypatch):
     (tmp_path / "broken.toml").write_text("m = = 1\n")
     (tmp_path / "thesis").mkdir()
     (tmp_path / "thesis" / "chapter1.tex").write_text("years of work")
+    (tmp_path / "empty.csv").write_text("")
+    (tmp_path / "unknown.csv").write_text("t,theta,phi,speed\n0,0,0.1,1\n")
+    t = [0.01 * i for i in range(300)]  # 3 s of a rolling ball: enough rows for fit
+    rows = [f"{x:.3f},{0.1 * math.sin(x):.6f},{0.2 + x:.6f}" for x in t]
+    (tmp_path / "good.csv").write_text("t,theta,phi\n" + "\n".join(rows) + "\n")
+    (tmp_path / "column.toml").write_text(
+        '[campaign]\nname = "c"\n[[axes]]\nkind = "grid"\n"scale.mass" = [1.0]\n'
+    )
+    (tmp_path / "base.toml").write_text('[campaign]\nname = "c"\n[base]\nspeed = 3\n')
     return tmp_path
 
 
@@ -163,6 +210,18 @@ def test_bad_input_exits_2_naming_the_flag_and_writes_nothing(workdir, capsys, a
     assert "Traceback" not in "\n".join(err)
     assert _listing(workdir) == before
     assert (workdir / "thesis" / "chapter1.tex").read_text() == "years of work"
+
+
+@pytest.mark.parametrize(("argv", "needle"), [pytest.param(a, n, id=i) for i, a, n in FILE_INPUTS])
+def test_bad_logs_specs_and_datasets_exit_2_naming_them(workdir, capsys, argv, needle):
+    """replay, fit and campaign run|report|compare: the file a message is about (and the rule
+    it broke), exit 2, no traceback, nothing written."""
+    before = _listing(workdir)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and needle in err[-1], err
+    assert "Traceback" not in "\n".join(err)
+    assert _listing(workdir) == before
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
