@@ -45,7 +45,7 @@ TWO_PI = 2.0 * np.pi
 #: tuple of :func:`~butterfly_mj.model.dynamics.drift_and_input`.
 TABLE_COLUMNS = (
     "Theta_minus_phi", "dTheta", "ddTheta", "phidot", "k_y", "k_dy", "k_z",
-    "ds", "dds", "x1", "x3", "x5", "x10", "rho_x", "rho_y", "tau_x", "tau_y",
+    "ds", "dds", "x1", "x3", "x5", "x10", "rho_x", "rho_y", "tau_x", "tau_y", "curvature",
 )  # fmt: skip
 
 

@@ -47,11 +47,17 @@ class EpisodeLog:
     ball_z : (n,) [m]; x_perp : (n, 3) transverse coordinates (NaN if the controller has none);
     Fn_analytic, Fs_analytic : (n,) Lagrange multipliers on the same states and torques [N].
     terminated_reason : str or None
-        Why the episode ended early (:data:`~butterfly_mj.mujoco.termination.REASONS`).
-    without_contact_max_s : float
-        Longest time without a ball-plate contact, counted at every physics step [s].
+        Why the episode ended early (:data:`~butterfly_mj.outcome.REASONS`).
+    wall_time_s, cpu_time_s : float
+        Wall-clock and CPU time of the run [s].
+    physics_steps : int
+        Physics steps simulated.
     contact_drops : int
         Physics steps (after settling) that ended without a ball-plate contact.
+    metadata : dict
+        Parameters, controller, settings, MuJoCo version, time step, control period, seed.
+    period_s : float or None
+        The orbit's period [s], for the last-period transverse norm.
     """
 
     t: Array

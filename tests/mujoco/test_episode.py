@@ -161,3 +161,29 @@ def test_bad_config_is_rejected_naming_the_flag(sim):
     # 10 hours at 1 kHz would need a 6 GiB log: refused before anything is allocated
     with pytest.raises(UserInputError, match="duration: the log .* GiB"):
         run_episode(sim, lambda x: 0.0, np.zeros(4), EpisodeConfig(duration=36000))
+
+
+def test_the_log_documents_exactly_its_fields():
+    """EpisodeLog's Attributes name every field and only fields (a documented attribute it
+    lacked was the stale-docs finding)."""
+    import re
+
+    from butterfly_mj.mujoco.log import EpisodeLog
+
+    section = EpisodeLog.__doc__.split("Attributes\n    ----------\n")[1]
+    documented = set()
+    for line in section.splitlines():
+        if not line.startswith("    ") or line.startswith("        "):
+            continue  # a description line, not a name line
+        for part in line.split(";"):
+            head = re.match(r"\s*(\w[\w, ]*?) : ", part)
+            if head:
+                documented |= {n.strip() for n in head[1].split(",")}
+    fields = {f.name for f in dataclasses.fields(EpisodeLog)}
+    assert documented == fields, (documented - fields, fields - documented)
+
+
+def test_the_gain_table_names_each_of_its_columns(controller):
+    from controllers.lqr import TABLE_COLUMNS
+
+    assert len(TABLE_COLUMNS) == len(set(TABLE_COLUMNS)) == controller._table._coef.shape[1]
