@@ -1,5 +1,6 @@
-"""The README's examples run as written: its Python block, and every `butterfly-mj` command of
-its command-line section with the exit code and the outcome its comment states. Commands the
+"""The README's examples run as written: its Python blocks, and every `butterfly-mj` command of
+a `sh` block in the README and in RESULTS.md (where the results tables moved, each with the
+command that makes it) with the exit code and the outcome its comment states. Commands the
 README times at 20 s or less run in `make test`; the longer ones are marked slow. A long command
 that a dedicated test runs as the README writes it (the ``readme_command`` fixture) and checks
 against its bars is not run a second time here: :data:`CHECKED_ELSEWHERE`."""
@@ -12,8 +13,12 @@ import pytest
 
 from butterfly_mj.cli import main
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
 BLOCKS = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
+#: The blocks whose commands are run: the README's and RESULTS.md's.
+COMMAND_BLOCKS = BLOCKS + re.findall(r"```(\w+)\n(.*?)```", (ROOT / "RESULTS.md").read_text(),
+                                     flags=re.S)  # fmt: skip
 #: What a comment promises, and what the printed summary must then show.
 OUTCOMES = {
     "not_converged": r"verdict\s+not_converged",
@@ -33,12 +38,12 @@ CHECKED_ELSEWHERE = {
 def readme_command(start: str) -> list[str]:
     """The argv (without ``butterfly-mj``) of the one README command that starts with ``start``."""
     found = [c for c in (p.values[0] for p in _commands()) if c[13:].startswith(start)]
-    assert len(found) == 1, f"the README has {len(found)} commands starting {start!r}"
+    assert len(found) == 1, f"README and RESULTS have {len(found)} commands starting {start!r}"
     return shlex.split(found[0])[1:]
 
 
 def _commands():
-    for lang, body in BLOCKS:
+    for lang, body in COMMAND_BLOCKS:
         if lang != "sh":
             continue
         for line in body.splitlines():
