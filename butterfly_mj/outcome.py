@@ -155,6 +155,9 @@ class OutcomeRecorder:
             Which instants are past the settling time: only those count for F_n and the slip.
         """
         index = np.asarray(index, dtype=np.intp)
+        if np.ndim(t) == 0:  # one instant: the per-period call of a sweep, kept lean
+            self._record_instant(index, float(t), norm, fn, slip, torque, bool(settled))
+            return
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not (t.size and index.size):
             return
@@ -183,6 +186,21 @@ class OutcomeRecorder:
             if values.shape[1]:
                 with np.errstate(invalid="ignore"):  # all-NaN rows stay NaN
                     into[index] = reduce(into[index], reduce.reduce(values, axis=1))
+
+    def _record_instant(self, index, t, norm, fn, slip, torque, settled) -> None:
+        """:meth:`record` at one instant (the same reductions, without the trace's axis)."""
+        norm = np.asarray(norm, dtype=float)
+        bad = index[norm > self.converge_tol]
+        if bad.size:
+            self._last_bad[bad] = np.maximum(self._last_bad[bad], t)
+        if t >= self.judge_from:
+            self._worst[index] = np.maximum(self._worst[index], norm)
+        if settled and fn is not None:
+            self._fn_min[index] = np.fmin(self._fn_min[index], fn)
+        if settled and slip is not None:
+            self._slip_max[index] = np.fmax(self._slip_max[index], slip)
+        if torque is not None:
+            self._torque_peak[index] = np.fmax(self._torque_peak[index], np.abs(torque))
 
     def finish(self, reason: ArrayLike, end_time_s: ArrayLike) -> Outcome:
         """The :class:`Outcome`, from each episode's end code (:data:`REASONS` index, 0: ran to
