@@ -259,6 +259,7 @@ def _solve_gains(
             sampled = solve_sampled_riccati(data, X[0])
             t_k, K = sampled.t, sampled.K
             extra["sampled_multipliers_abs"] = np.abs(sampled.multipliers).tolist()
+            extra["_sampled_multipliers"] = np.asarray(sampled.multipliers, dtype=complex)
             extra["hold_period_s"] = sampled.h
     except (PeriodicRiccatiError, LMIError, LyapunovError, SampledRiccatiError) as exc:
         raise StabilizationError(f"{solver}: {exc}") from None
@@ -297,10 +298,11 @@ def _solve_gains(
 
 def _check(solver, gains, t_k, K, A_spline, B_spline, period, extra) -> FloquetResult:
     """Floquet check of the gains; raises :class:`StabilizationError` if they do not stabilise."""
-    if gains == "sampled" and "sampled_multipliers_abs" in extra:
-        mult = np.array(extra["sampled_multipliers_abs"])
-        result = FloquetResult(np.diag(mult), mult.astype(complex), np.log(mult.astype(complex))
-                               / period, bool(np.all(mult < 1.0)))  # fmt: skip
+    if gains == "sampled" and "_sampled_multipliers" in extra:
+        # The lifted loop's own (complex) multipliers: their exponents keep the imaginary parts.
+        mult = extra.pop("_sampled_multipliers")
+        result = FloquetResult(np.diag(mult), mult, np.log(mult) / period,
+                               bool(np.all(np.abs(mult) < 1.0)))  # fmt: skip
     else:
         if solver == "lyapunov":
             # Piecewise-constant gains: hold K_i over its segment when applied continuously.

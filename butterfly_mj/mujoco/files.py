@@ -120,6 +120,15 @@ def load_model(
     the compiled model: a time step needs no model folder of its own."""
     from butterfly_mj.mujoco.settings import ContactSettings
 
+    if params.effective_radius_is_overridden:
+        # The model's ball rolls where its geometry puts it; a state map built on another
+        # radius would run two geometries at once (a meaningless episode, not an error).
+        true = (params.R_b**2 - (params.d / 2) ** 2) ** 0.5
+        raise UserInputError(
+            f"--param effective_radius={params.effective_radius:g}: the MuJoCo model's ball rolls"
+            f" at sqrt(R_b^2 - (d/2)^2) = {true:g} m from its geometry; set R_b and d instead"
+            " (the override is for the analytic models only)"
+        )
     contact = variant.pop("contact", None)
     if timestep is not None:
         if contact is not None:

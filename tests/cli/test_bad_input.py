@@ -122,6 +122,24 @@ ONE_COMMAND = [
     ("mjcf", "out holds someone's work", ["--out", "thesis"], "--out"),
     ("mjcf", "torque limit zero", ["--torque-limit", "0"], "--torque-limit"),
     ("verify", "scenario unknown", [], "scenario"),
+    (
+        "episode",
+        "effective radius the model cannot have",
+        ["--vhc", "report", "--param", "effective_radius=0.000206875"],
+        "effective_radius",
+    ),
+    (
+        "crossval",
+        "effective radius the model cannot have",
+        ["--param", "effective_radius=0.0105"],
+        "R_b and d",
+    ),
+    (
+        "roa",
+        "effective radius the model cannot have",
+        ["--param", "effective_radius=0.0105"],
+        "effective_radius",
+    ),
 ]
 #: The commands that read the lab's logs, campaign specs and datasets: (id, argv, the name the
 #: message must give).

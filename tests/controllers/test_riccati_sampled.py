@@ -73,3 +73,13 @@ def test_hold_residual_orders_in_the_hold_period(params, designed):
     }
     assert ratios["continuous"] == pytest.approx(2.0, rel=0.15)
     assert ratios["sampled"] == pytest.approx(4.0, rel=0.25)
+
+
+def test_sampled_gains_report_complex_exponents(designed):
+    """The lifted loop's multipliers are complex (a conjugate pair on the designed orbit): the
+    exponents keep their imaginary parts, exp(lambda T) gives the multipliers back."""
+    result = stabilize(designed).floquet
+    assert np.any(np.abs(result.multipliers.imag) > 0)
+    np.testing.assert_allclose(np.exp(result.exponents * designed.period), result.multipliers,
+                               rtol=1e-9, atol=0)  # fmt: skip
+    assert sorted(result.exponents.imag) == pytest.approx(sorted(-result.exponents.imag))
