@@ -42,7 +42,7 @@ from controllers.riccati_reference import (
     prde_residual,
     solve_periodic_riccati,
 )
-from controllers.riccati_sampled import SampledRiccatiError, discretize, solve_sampled_riccati
+from controllers.riccati_sampled import discretize
 from controllers.transverse import TransverseModel
 
 __all__ = [
@@ -190,12 +190,16 @@ def stabilize(
     torque_limit : float, optional
         Saturation of the returned controller [N m].
     gains : {"sampled", "continuous"}
-        ``sampled`` (the default, as on the command line) designs for a digital loop that holds
-        the torque for ``hold`` seconds: with the reference solver, the gains solve the periodic
-        discrete Riccati equation of the exact zero-order-hold discretisation
-        (:mod:`controllers.riccati_sampled`), and the controller evaluates its law half a hold
-        period ahead (``TransverseLQR.hold_period``); the check is the sampled loop's
-        multipliers. ``continuous`` gains are checked in continuous time.
+        ``sampled`` (the default, as on the command line) is the law for a digital loop that
+        holds the torque for ``hold`` seconds: the continuous gains evaluated at the state
+        predicted half a hold ahead (``TransverseLQR.hold_period``). The prediction, not
+        discrete gains, is what removes the hold's O(h) residual: measured one factor at a time
+        (designed orbit, 10 ms, analytic: 0.0478 continuous, 0.0500 with the periodic discrete
+        Riccati gains of :mod:`controllers.riccati_sampled`, 0.00169 predicted, 0.00172 both;
+        MuJoCo at 1 ms: 0.00406, 0.00408, 0.00159, 0.00159), so only the prediction is kept.
+        The JSON adds ``sampled_multipliers_abs``, the law's multipliers lifted over the period
+        with v held (the check itself is the continuous-time one). ``continuous``: the gains
+        at the state read.
     hold : float
         The hold (control) period [s] of ``sampled`` gains.
 
@@ -254,25 +258,22 @@ def _solve_gains(
     try:
         t_k, K, X = _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period,
                                       extra, **opts)  # fmt: skip
-        if gains == "sampled" and solver == "reference":
-            data = discretize(A_spline, B_spline, period, hold, Q=Q, gamma=gamma)
-            sampled = solve_sampled_riccati(data, X[0])
-            t_k, K = sampled.t, sampled.K
-            extra["sampled_multipliers_abs"] = np.abs(sampled.multipliers).tolist()
-            extra["_sampled_multipliers"] = np.asarray(sampled.multipliers, dtype=complex)
-            extra["hold_period_s"] = sampled.h
-    except (PeriodicRiccatiError, LMIError, LyapunovError, SampledRiccatiError) as exc:
+    except (PeriodicRiccatiError, LMIError, LyapunovError) as exc:
         raise StabilizationError(f"{solver}: {exc}") from None
     solve_time = time.perf_counter() - start
     if not np.all(np.isfinite(K)):
         raise StabilizationError(f"{solver}: gains are not finite")
-    result = _check(solver, gains, t_k, K, A_spline, B_spline, period, extra)
-    # Piecewise-constant gains (Lyapunov segments, sampled intervals) act over their interval:
-    # tabulate them at its middle.
-    shift = 0.0 if solver != "lyapunov" and gains == "continuous" else 0.5 * period / len(t_k)
+    result = _check(solver, t_k, K, A_spline, B_spline, period)
+    if gains == "sampled":
+        lifted = _held_multipliers(solver, t_k, K, A_spline, B_spline, period, hold)
+        extra["sampled_multipliers_abs"] = np.sort(np.abs(lifted))[::-1].tolist()
+        extra["hold_period_s"] = period / round(period / hold)
+    # Piecewise-constant gains (Lyapunov segments) act over their segment: tabulate them at its
+    # middle.
+    shift = 0.5 * period / len(t_k) if solver == "lyapunov" else 0.0
     controller = TransverseLQR(
         orbit,
-        orbit.phi_of_time(t_k + shift if gains == "continuous" else t_k),
+        orbit.phi_of_time(t_k + shift),
         K,
         torque_limit,
         {"solver": solver, "gains": gains, "Q_diag": np.diag(Q).tolist(), "gamma": gamma,
@@ -296,26 +297,49 @@ def _solve_gains(
     )
 
 
-def _check(solver, gains, t_k, K, A_spline, B_spline, period, extra) -> FloquetResult:
-    """Floquet check of the gains; raises :class:`StabilizationError` if they do not stabilise."""
-    if gains == "sampled" and "_sampled_multipliers" in extra:
-        # The lifted loop's own (complex) multipliers: their exponents keep the imaginary parts.
-        mult = extra.pop("_sampled_multipliers")
-        result = FloquetResult(np.diag(mult), mult, np.log(mult) / period,
-                               bool(np.all(np.abs(mult) < 1.0)))  # fmt: skip
-    else:
-        if solver == "lyapunov":
-            # Piecewise-constant gains: hold K_i over its segment when applied continuously.
-            def K_of_t(s: float) -> Array:
-                i = int(np.searchsorted(t_k, s % period, side="right")) - 1
-                return K[min(max(i, 0), len(K) - 1)]
-        else:
-            K_of_t = CubicSpline(t_k, K, bc_type="periodic")
-        closed = monodromy(lambda s: A_spline(s) + np.outer(B_spline(s), K_of_t(s)), period, 3)
-        result = floquet(closed, period)
+def _gain_of_time(solver: str, t_k: Array, K: Array, period: float):
+    """K(t) of the tabulated gains: held over each Lyapunov segment, else a periodic spline."""
+    if solver == "lyapunov":
+
+        def K_of_t(s: Any) -> Array:
+            i = np.searchsorted(t_k, np.mod(s, period), side="right") - 1
+            return K[np.clip(i, 0, len(K) - 1)]
+
+        return K_of_t
+    if t_k[-1] < period:  # a grid over [0, T): close it at T
+        t_k, K = np.append(t_k, period), np.vstack([K, K[:1]])
+    return CubicSpline(t_k, K, bc_type="periodic")
+
+
+def _check(solver, t_k, K, A_spline, B_spline, period) -> FloquetResult:
+    """Floquet check of the gains in continuous time; raises :class:`StabilizationError` if
+    they do not stabilise."""
+    K_of_t = _gain_of_time(solver, t_k, K, period)
+    closed = monodromy(lambda s: A_spline(s) + np.outer(B_spline(s), K_of_t(s)), period, 3)
+    result = floquet(closed, period)
     if not result.stable:
         raise StabilizationError(f"{solver}: gains do not stabilise the orbit: {result.verdict}")
     return result
+
+
+def _held_multipliers(solver, t_k, K, A_spline, B_spline, period, hold) -> Array:
+    """Multipliers of the digital law lifted over one period, the input v held over each hold
+    (the exact zero-order-hold discretisation of the transverse linearisation): at each hold's
+    start t_i the law evaluates the gains at the state predicted half a hold ahead,
+    v_i = K(t_i + h/2) (I + (h/2)(A + B K)(t_i)) x_i. (The torque, not v, is what the motor
+    holds; the difference is of order h and not in this lifting.)"""
+    data = discretize(A_spline, B_spline, period, hold)
+    h, t0 = data["h"], data["t"]
+    K_of_t = _gain_of_time(solver, t_k, K, period)
+    A0, B0, K0, Kmid = A_spline(t0), B_spline(t0), K_of_t(t0), K_of_t(t0 + 0.5 * h)
+    predict = np.eye(3) + 0.5 * h * (A0 + np.einsum("ni,nj->nij", B0, K0))
+    closed = data["Phi"] + np.einsum(
+        "ni,nj->nij", data["G"], np.einsum("nj,njk->nk", Kmid, predict)
+    )
+    M = np.eye(3)
+    for step in closed:  # a product of matrices in order: no library call does it
+        M = step @ M
+    return np.linalg.eigvals(M)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -337,9 +361,9 @@ class ControlSettings:
     )
     gains: str = setting(
         "sampled",
-        "sampled: designed for the torque held over each control period (exact discretisation,"
-        " periodic discrete Riccati, the law evaluated mid-period); continuous: the continuous"
-        " LQR applied at the samples",
+        "sampled: for the torque held over each control period, the law evaluated at the state"
+        " predicted half a period ahead (what removes the hold's residual); continuous: the"
+        " law at the state read",
         choices=GAINS,
     )
     control_rate: float = setting(1000.0, "controller calls per second [Hz]", lo=1, hi=10000)

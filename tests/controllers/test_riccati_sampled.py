@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.linalg import expm, solve_discrete_are
@@ -5,8 +7,11 @@ from scipy.linalg import expm, solve_discrete_are
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.sampled_sim import simulate_sampled
 from controllers import EPISODE_Q
+from controllers.lqr import TransverseLQR
+from controllers.riccati_reference import periodic_splines
 from controllers.riccati_sampled import discretize, solve_sampled_riccati
 from controllers.synthesis import stabilize
+from controllers.transverse import TransverseModel
 
 A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.4, 0.1, -0.2]])
 B = np.array([0.0, 1.0, 0.3])
@@ -42,37 +47,63 @@ def test_periodic_discrete_riccati_of_a_constant_system_is_the_dare():
     np.testing.assert_allclose(np.sort(np.abs(sol.multipliers)), expected, rtol=1e-6)
 
 
-def _hold_residual(params, orbit, gains, hold):
+def _laws(orbit, hold):
+    """The four digital laws that separate the two factors: gains from the periodic discrete
+    Riccati equation of the exact ZOH discretisation or the continuous ones, each evaluated at
+    the state read or at the state predicted half a hold ahead."""
+    continuous = stabilize(orbit, Q=EPISODE_Q, gains="continuous")
+    t, A, B = TransverseModel(orbit).linearization_in_time(4000)
+    A_of, B_of = periodic_splines(t, A, B, orbit.period)
+    data = discretize(A_of, B_of, orbit.period, hold, Q=EPISODE_Q, gamma=1.0)
+    discrete = solve_sampled_riccati(data, continuous.X[0])
+    K_c = continuous.controller
+    K_d = TransverseLQR(orbit, orbit.phi_of_time(discrete.t), discrete.K)
+    return {
+        "discrete gains": K_d,
+        "continuous gains": K_c,
+        "discrete gains, predicted": dataclasses.replace(K_d, hold_period=hold),
+        "continuous gains, predicted": dataclasses.replace(K_c, hold_period=hold),
+    }
+
+
+def _hold_residual(params, orbit, ctrl, hold):
     """Largest transverse-coordinate norm over the second period of a run started on the orbit,
     the control held for ``hold`` seconds (analytic model, exact ZOH)."""
     model = GeneralizedModel(params)
-    ctrl = stabilize(orbit, Q=EPISODE_Q, gains=gains, hold=hold).controller
     run = simulate_sampled(model, ctrl, [orbit.state(np.array(0.0))], 2 * orbit.period,
                            control_period=hold)  # fmt: skip
     last = run.t >= run.t[-1] - orbit.period
     return float(np.max(np.linalg.norm(ctrl.transverse(run.states[0][last]), axis=1)))
 
 
-def test_sampled_gains_remove_the_hold_residual(params, designed):
-    """Held for 10 ms, the continuous law leaves a residual of order h (the hold acts like a
-    delay of half a period); the sampled-data controller (discrete gains, its law evaluated
-    mid-period) leaves one of order h^2, here 20 times smaller."""
-    continuous = _hold_residual(params, designed, "continuous", 1e-2)
-    sampled = _hold_residual(params, designed, "sampled", 1e-2)
-    assert continuous > 0.02  # the known O(h) residual: 0.0046 at 1 ms
-    assert sampled < continuous / 20
+def test_the_prediction_not_the_discrete_gains_removes_the_hold_residual(params, designed):
+    """One factor at a time, 10 ms holds on the designed orbit (measured: 0.0500, 0.0478,
+    0.00172, 0.00169): discrete Riccati gains alone leave the continuous law's O(h) residual;
+    the half-hold prediction alone removes it (28 times smaller); both together are no better
+    than the prediction alone. So the package's sampled law is the continuous gains at the
+    predicted state, and stabilize(gains="sampled") is exactly that."""
+    hold = 1e-2
+    res = {name: _hold_residual(params, designed, law, hold)
+           for name, law in _laws(designed, hold).items()}  # fmt: skip
+    assert res["continuous gains"] > 0.02  # the known O(h) residual
+    assert res["discrete gains"] == pytest.approx(res["continuous gains"], rel=0.25)
+    assert res["continuous gains, predicted"] < res["continuous gains"] / 20
+    assert res["discrete gains, predicted"] == pytest.approx(res["continuous gains, predicted"],
+                                                             rel=0.05)  # fmt: skip
+    shipped = stabilize(designed, Q=EPISODE_Q, gains="sampled", hold=hold).controller
+    assert _hold_residual(params, designed, shipped, hold) == res["continuous gains, predicted"]
 
 
 @pytest.mark.slow
 def test_hold_residual_orders_in_the_hold_period(params, designed):
-    """Halving h halves the continuous law's residual (order 1) and quarters the sampled-data
-    controller's (order 2)."""
-    ratios = {
-        g: _hold_residual(params, designed, g, 1e-2) / _hold_residual(params, designed, g, 5e-3)
-        for g in ("continuous", "sampled")
-    }
-    assert ratios["continuous"] == pytest.approx(2.0, rel=0.15)
-    assert ratios["sampled"] == pytest.approx(4.0, rel=0.25)
+    """Halving h halves the continuous law's residual (order 1) and quarters the predicted
+    law's (order 2)."""
+    ratios = {}
+    for name in ("continuous gains", "continuous gains, predicted"):
+        r = [_hold_residual(params, designed, _laws(designed, h)[name], h) for h in (1e-2, 5e-3)]
+        ratios[name] = r[0] / r[1]
+    assert ratios["continuous gains"] == pytest.approx(2.0, rel=0.15)
+    assert ratios["continuous gains, predicted"] == pytest.approx(4.0, rel=0.25)
 
 
 def test_sampled_gains_report_complex_exponents(designed):

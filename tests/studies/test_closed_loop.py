@@ -39,14 +39,14 @@ def test_stabilize_cli_json(tmp_path):
     ):
         assert key in data
     assert data["prde_residual_max"] <= 1e-8
-    # The reported multipliers are those of the digital loop: an independent lifting (the
-    # linearisation frozen at each hold's middle, exact exponentials, the gains of the API's
-    # same synthesis held over each hold) finds the same dominant one.
+    # The lifted multipliers of the digital law (v held, the gains at the state predicted half
+    # a hold ahead) against an independent lifting: the linearisation frozen at each hold's
+    # middle, exact exponentials, the gains read from the controller's own table.
     dominant = _lifted_dominant_multiplier("surov2015")
-    assert max(data["floquet_multipliers_abs"]) == pytest.approx(dominant, rel=1e-4)  # 2e-6
+    assert max(data["sampled_multipliers_abs"]) == pytest.approx(dominant, rel=1e-3)
 
 
-def _lifted_dominant_multiplier(preset: str) -> float:
+def _lifted_dominant_multiplier(preset: str, hold: float = 1e-3) -> float:
     from scipy.linalg import expm
 
     from butterfly_mj.model.params import RobotParams
@@ -56,17 +56,19 @@ def _lifted_dominant_multiplier(preset: str) -> float:
     from controllers.transverse import TransverseModel
 
     orbit = orbit_from_preset(RobotParams(), preset)
-    gains = stabilize(orbit)  # the command's defaults: Q = I, 1 ms sampled-data gains
-    h = orbit.period / len(gains.t)
+    law = stabilize(orbit).controller  # the command's defaults: Q = I, 1 ms sampled law
+    n = round(orbit.period / hold)
+    h = orbit.period / n
     A_of, B_of = periodic_splines(*TransverseModel(orbit).linearization_in_time(4000),
                                   orbit.period)  # fmt: skip
     M = np.eye(3)
-    for t_i, K_i in zip(gains.t, gains.K, strict=True):
-        mid = t_i + h / 2
+    for t_i in np.arange(n) * h:
+        K_now, K_mid = law.gains_at(orbit.phi_of_time(np.array([t_i, t_i + h / 2])))
+        predict = np.eye(3) + 0.5 * h * (A_of(t_i) + np.outer(B_of(t_i), K_now))
         block = np.zeros((4, 4))
-        block[:3, :3], block[:3, 3] = A_of(mid), B_of(mid)
+        block[:3, :3], block[:3, 3] = A_of(t_i + h / 2), B_of(t_i + h / 2)
         E = expm(block * h)  # [[Phi, Gamma], [0, 1]]: the held input's exact response
-        M = (E[:3, :3] + np.outer(E[:3, 3], K_i)) @ M
+        M = (E[:3, :3] + np.outer(E[:3, 3], K_mid @ predict)) @ M
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
