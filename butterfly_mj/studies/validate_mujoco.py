@@ -47,6 +47,7 @@ from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.planning.feasibility import invariance_torque
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from butterfly_mj.planning.presets import orbit_from_preset
+from butterfly_mj.studies.validate_bars import BARS, bar_values, check_bars
 from butterfly_mj.studies.verify import (
     INITIAL_STATE,
     VerifySettings,
@@ -450,5 +451,9 @@ def validate_report(
     """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``, ``timestep``: see
     :func:`validate`)."""
     summary, rec = validate(params, orbit, fast=fast, timestep=timestep)
+    values = bar_values(summary)
+    summary["bars"] = {name: {"value": values[name], "bar": BARS[name], "ok": ok}
+                       for name, ok in check_bars(values).items()}  # fmt: skip
+    summary["bars_ok"] = all(b["ok"] for b in summary["bars"].values())
     figure = lambda: plot_rolling(rec, params.m * params.g)  # noqa: E731
     return Report("validate-mujoco", summary, {"validate_rolling.png": figure})

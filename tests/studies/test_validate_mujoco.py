@@ -51,24 +51,17 @@ def test_the_bars_hold_at_half_and_a_quarter_of_the_auto_step(tmp_path, robot, f
 
 
 def _assert_the_bars(v):
-    assert abs(v["static_Fn_over_mg"] - 1) <= 0.01
-    assert v["energy_loss_per_s"] <= 0.005
-    assert v["phi_err_max_rad"] <= 0.01
-    assert v["slip_speed_max"] <= 1e-4
-    assert v["Fn_err_rms_over_mg"] <= 0.05 and v["Fn_err_max_over_mg"] <= 0.15
-    assert v["pendulum_period_rel_err"] <= 0.005
-    assert v["driven_phi_err_max_rad"] <= 0.01
+    """Every bar of :mod:`butterfly_mj.studies.validate_bars` (3x the largest value measured),
+    the command's own verdict on them, and the counts that must be exact."""
+    from butterfly_mj.studies.validate_bars import BARS, bar_values
+
+    values = bar_values(v)
+    assert set(values) == set(BARS)  # every bar is checked
+    over = {name: (values[name], BARS[name]) for name in BARS if values[name] > BARS[name]}
+    assert not over, over
+    assert v["bars_ok"] and all(b["ok"] for b in v["bars"].values())
     assert v["warnings"] == 0
-    assert v["ball_z_max_m"] <= 1e-4
     assert v["details"]["rolling"]["contacts_min"] == 2
-    # The fast regime (issue "physics at speed"): surov2015 in closed loop for 60 s from the
-    # orbit and from rest, every physics step counted; plates driven along its theta(t); locked
-    # plates from phi0 = 0.55.
-    assert v["contact_drops_fast"] == 0
-    assert v["Fn_err_rms_over_mg_fast"] <= 0.005
-    assert max(v["transverse_norm_last_period_fast"].values()) <= 0.01
-    assert v["driven_fast_phi_err_max_rad"] <= 0.01
-    assert v["locked_fast_phi_err_max_rad"] <= 0.01
     # Every check counts its drops (the engine contact, issue "rim contact inside MuJoCo").
+    assert v["contact_drops_fast"] == 0
     assert v["contact_drops_locked"] == 0 and v["contact_drops_driven"] == 0
-    assert v["driven_Fn_err_rms_over_mg"] <= 0.005 and v["driven_fast_Fn_err_rms_over_mg"] <= 0.01
