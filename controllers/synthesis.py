@@ -148,6 +148,10 @@ def _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period, ext
         X = lmi.X(t_k)
         X[-1] = X[0]  # periodic to rounding; exactly, for the periodic spline of the gains
         extra["lmi_status"] = lmi.status
+        if lmi.status != "Solved":
+            # Clarabel's "AlmostSolved" once came with a 95 % error: such gains stand only on
+            # the Floquet check of the gains themselves (which every solver's gains pass).
+            extra["lmi_accepted_by"] = "the Floquet check of its gains (the solver was inexact)"
         extra["lmi_clarabel_time_s"] = lmi.solver_time_s
         extra["lmi_gap_to_reference"] = _relative_gap(
             X, solve_periodic_riccati(t, A, B, Q, gamma, period).X

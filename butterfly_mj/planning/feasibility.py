@@ -29,9 +29,13 @@ class FeasibilityBounds:
     """What an orbit must meet to be run on the robot (``plan`` checks these; ``design`` has
     its own, stricter, design margins)."""
 
+    # The default from the contact model: MuJoCo held an orbit whose multiplier grazes
+    # 0.064 m g (tests/mujoco/test_grazing.py) and cannot hold the ball below the impedance
+    # floor, 0.03 m g (the model's butterfly_impedance numeric); 0.1 keeps a margin over both.
     fn_min_over_mg: float = setting(
-        0.1, "least normal force along the orbit [m g] (the contact is unilateral)", lo=0,
-        hi=10, flag="--fn-min",
+        0.1, "least normal force along the orbit [m g]: MuJoCo's contact held 0.064 m g on a"
+        " grazing orbit and holds nothing below 0.03 m g (its impedance floor); the default"
+        " keeps a margin over both", lo=0, hi=10, flag="--fn-min",
     )  # fmt: skip
     friction_max: float = setting(1.0, "largest |F_s|/F_n (the friction coefficient)", lo=0, hi=10)
     min_margin: float = setting(

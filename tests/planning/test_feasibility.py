@@ -65,3 +65,16 @@ def test_designed_robust_meets_the_bounds_on_every_corner_of_its_box(params):
         assert feas["Fn_min_N"] >= 0.5 * corner.m * corner.g
         assert feas["friction_ratio_max"] <= 0.3
         assert orbit.separatrix_margin >= 0.25 - 1e-3
+
+
+def test_the_default_fn_floor_sits_above_what_the_contact_model_cannot_hold():
+    """plan's default F_n floor follows from the contact model: above the impedance floor the
+    packaged model declares (MuJoCo cannot hold the ball below it) and above the lowest F_n a
+    closed loop in MuJoCo held (0.064 m g, tests/mujoco/test_grazing.py)."""
+    from butterfly_mj.model.params import RobotParams
+    from butterfly_mj.mujoco.files import load_model
+    from butterfly_mj.planning.feasibility import FeasibilityBounds
+
+    floor = float(load_model(RobotParams()).numeric("butterfly_impedance").data[2])
+    default = FeasibilityBounds().fn_min_over_mg
+    assert default >= 1.5 * 0.064 and default >= 3 * floor
