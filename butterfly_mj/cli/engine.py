@@ -4,6 +4,7 @@ robot's logs: replay, fit."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from butterfly_mj.cli import options
@@ -199,7 +200,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.replay import replay_report
 
     kw = dict(horizon=args.horizon, engine=args.engine)
-    report = replay_report(params_from(args), *_logs(args), **kw)
+    report = replay_report(params_from(args), _logs(args), **kw)
     return deliver(args, report)
 
 
@@ -216,9 +217,23 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _logs(args: argparse.Namespace) -> list:
-    from butterfly_mj.sensing.robot_log import read_log
+    """Every run of every LOG (or run --segment of each), with the skipped lines said once."""
+    from butterfly_mj.sensing.capture import describe_skipped
+    from butterfly_mj.sensing.robot_log import read_log, read_logs
 
-    return [read_log(path, args.format, camera_delay=args.camera_delay) for path in args.logs]
+    kw = dict(camera_delay=args.camera_delay, strict=args.strict)
+    logs = []
+    for path in args.logs:
+        runs = (read_logs(path, args.format, **kw) if args.segment is None
+                else [read_log(path, args.format, segment=args.segment, **kw)])  # fmt: skip
+        if runs[0].capture:
+            print(
+                f"log {path}: {len(runs)} run(s) used,"
+                f" {describe_skipped(runs[0].capture['skipped_lines'])}",
+                file=sys.stderr,
+            )
+        logs += runs
+    return logs
 
 
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
@@ -286,12 +301,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output folder, made if missing (default renders)")  # fmt: skip
     options.add_timestep(p)
     add_outputs(p, plot=False)
-    for name, func, nargs in (("replay", cmd_replay, 1), ("fit", cmd_fit, "+")):
+    for name, func in (("replay", cmd_replay), ("fit", cmd_fit)):
         p = command(sub, name, func)
-        p.add_argument("logs", metavar="LOG", type=Path, nargs=nargs, help="the log file(s)")
+        p.add_argument("logs", metavar="LOG", type=Path, nargs="+", help="the log file(s)")
         p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or ntnu")
         add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
         add_option(p, "--camera-delay", None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1)
+        add_option(p, "--segment", None, "ntnu: only run K of a file holding several (from 0;"
+                   " default every run)", lo=0, hi=1000, kind=int)  # fmt: skip
+        p.add_argument("--strict", action="store_true",
+                       help="ntnu: refuse any line that is not a whole record")  # fmt: skip
     add_option(p, "--free", "R_b,J_b", "parameters to fit, NAME,NAME,...", kind=str)
     add_option(p, "--holdout", 0.25, "held-out end of each log", lo=0, hi=0.9, open_lo=True)
     add_outputs(p, log="write the fitted parameters: STEM.toml")

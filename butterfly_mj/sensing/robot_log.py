@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
 
-__all__ = ["RobotLog", "read_log", "FORMATS", "write_csv", "write_ntnu"]
+__all__ = ["RobotLog", "read_log", "read_logs", "FORMATS", "write_csv", "write_ntnu"]
 
 Array = NDArray[np.float64]
 FORMATS = ("csv", "ntnu")
@@ -62,6 +62,10 @@ class RobotLog:
     torque : ndarray, shape (n,), or None
     source : str
         Where it was read from.
+    capture : dict
+        For a terminal capture: ``skipped_lines`` (by kind), ``segments`` (runs in the file),
+        ``segment`` (this one) and ``observer`` ((k, 5): t and the controller's own estimate
+        of theta, phi, theta', phi'); empty for a csv log.
     plate_window_s, ball_window_s : float
         Savitzky-Golay windows for the plate and the ball [s].
     """
@@ -72,6 +76,7 @@ class RobotLog:
     phi: Array
     torque: Array | None = None
     source: str = ""
+    capture: dict[str, Any] = dataclasses.field(default_factory=dict)
     plate_window_s: float = 0.021
     ball_window_s: float = 0.051
 
@@ -111,7 +116,11 @@ class RobotLog:
             "span_s": [float(lo), float(hi)],
             "encoder_rate_hz": float(1.0 / np.median(np.diff(self.t))),
             "camera_rate_hz": float(1.0 / np.median(np.diff(self.camera_t))),
-        }
+            **({"skipped_lines": self.capture["skipped_lines"],
+                "segments": self.capture["segments"], "segment": self.capture["segment"],
+                "observer_rows": int(len(self.capture["observer"]))}
+               if self.capture else {}),
+        }  # fmt: skip
 
 
 def _smoothed(t: Array, y: Array, window_s: float, derivatives: int, dt: float | None = None):
@@ -157,34 +166,54 @@ def _columns_from_csv(path: Path) -> dict[str, Array]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def _columns_from_ntnu(path: Path) -> dict[str, Array]:
-    rows: list[dict[str, float]] = []
+def _columns_from_ntnu(path: Path, strict: bool) -> list[tuple[dict[str, Array], dict]]:
+    """Per run (segment) of an NTNU capture: its columns and what else the file held."""
+    from butterfly_mj.sensing.capture import parse_capture
+
     # Bytes that are not UTF-8 (a terminal recording's locale date) are not in the records.
     text = path.read_text(encoding="utf-8", errors="replace")
-    for number, line in enumerate(text.splitlines(), start=1):
-        match = _NTNU_LINE.match(line)
-        if not match:
-            continue
-        try:
-            pairs = (item.split("=", 1) for item in match[1].split(",") if item.strip())
-            rows.append({k.strip(): float(v) for k, v in pairs})
-        except ValueError:
-            raise UserInputError(
-                f"log {path}: line {number} is not key=value,...: {line!r}"
-            ) from None
-    if not rows:
+    capture = parse_capture(text, strict=strict, where=f"log {path}")
+    if not capture.segments:
         raise UserInputError(f"log {path}: no `[inf] t=..,theta=..` lines (is it --format csv?)")
-    names = [n for n in _COLUMNS if all(n in r for r in rows)]
-    for need in ("t", "theta"):
-        if need not in names:
-            raise UserInputError(f"log {path}: every [inf] line needs {need}=")
-    return {n: np.array([r[n] for r in rows]) for n in names}
+    out = []
+    for k, rows in enumerate(capture.segments):
+        names = [n for n in _COLUMNS if all(n in r for r in rows)]
+        for need in ("t", "theta"):
+            if need not in names:
+                raise UserInputError(f"log {path}: every [inf] line needs {need}=")
+        info = {"skipped_lines": capture.skipped, "segments": len(capture.segments),
+                "segment": k, "observer": capture.observer[k]}  # fmt: skip
+        out.append(({n: np.array([r[n] for r in rows]) for n in names}, info))
+    return out
 
 
 def read_log(
-    path: str | Path, fmt: str = "csv", *, camera_delay: float | None = None, **smoothing: float
+    path: str | Path,
+    fmt: str = "csv",
+    *,
+    camera_delay: float | None = None,
+    segment: int = 0,
+    strict: bool = False,
+    **smoothing: float,
 ) -> RobotLog:
-    """Read, clean and smooth a log (see the module docstring).
+    """Read, clean and smooth one run of a log (see the module docstring): run ``segment``
+    (from 0) of a capture holding several; :func:`read_logs` gives them all."""
+    logs = read_logs(path, fmt, camera_delay=camera_delay, strict=strict, **smoothing)
+    if not 0 <= segment < len(logs):
+        raise UserInputError(f"--segment {segment}: log {path} holds {len(logs)} run(s), 0 to"
+                             f" {len(logs) - 1}")  # fmt: skip
+    return logs[segment]
+
+
+def read_logs(
+    path: str | Path,
+    fmt: str = "csv",
+    *,
+    camera_delay: float | None = None,
+    strict: bool = False,
+    **smoothing: float,
+) -> list[RobotLog]:
+    """Read, clean and smooth every run of a log (see the module docstring).
 
     Parameters
     ----------
@@ -193,6 +222,8 @@ def read_log(
     camera_delay : float, optional
         Age of the camera's values relative to the row's time [s]; default 0 for csv and
         8.5 ms for ntnu.
+    strict : bool
+        ntnu: refuse any line that is not a whole record (naming it) instead of skipping it.
     **smoothing
         ``plate_window_s``, ``ball_window_s`` of :class:`RobotLog`.
     """
@@ -203,10 +234,15 @@ def read_log(
         raise UserInputError(f"log {path}: is a folder, expected a log file")
     if not path.is_file():
         raise UserInputError(f"log {path}: no such file")
-    cols = _columns_from_csv(path) if fmt == "csv" else _columns_from_ntnu(path)
     delay = (0.0 if fmt == "csv" else NTNU_CAMERA_DELAY) if camera_delay is None else camera_delay
     if not (math.isfinite(delay) and 0 <= delay < 1):
         raise UserInputError(f"--camera-delay: must lie in [0, 1) s, got {delay}")
+    runs = [(_columns_from_csv(path), {})] if fmt == "csv" else _columns_from_ntnu(path, strict)
+    return [_clean(path, cols, delay, info, smoothing) for cols, info in runs]
+
+
+def _clean(path: Path, cols: dict[str, Array], delay: float, info: dict, smoothing) -> RobotLog:
+    """The cleaned, smoothed log of one run's columns (see the module docstring)."""
     bad = [n for n, v in cols.items() if not np.all(np.isfinite(v))]
     if bad:
         raise UserInputError(f"log {path}: non-finite values in {bad}")
@@ -233,7 +269,7 @@ def read_log(
         phi = cols["phi"][fresh]
     return RobotLog(
         t=cols["t"], theta=cols["theta"], camera_t=camera_t, phi=np.unwrap(phi),
-        torque=cols.get("torque"), source=str(path), **smoothing,
+        torque=cols.get("torque"), source=str(path), capture=info, **smoothing,
     )  # fmt: skip
 
 

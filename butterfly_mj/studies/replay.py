@@ -11,6 +11,8 @@ predicts much better than the baseline; a wrong rim or inertia barely beats it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -82,16 +84,18 @@ def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Arr
 
 def replay(
     params: RobotParams,
-    log: RobotLog,
+    log: RobotLog | Sequence[RobotLog],
     *,
     horizon: float = 0.5,
     engine: str = "analytic",
     stride: float | None = None,
 ) -> dict[str, Any]:
-    """Replay ``log`` on ``params`` (see the module docstring).
+    """Replay one log, or several pooled (see the module docstring).
 
     Parameters
     ----------
+    log : RobotLog or sequence of RobotLog
+        The runs; their windows are pooled.
     horizon : float
         Prediction horizon [s].
     engine : {"analytic", "mujoco"}
@@ -102,29 +106,48 @@ def replay(
     -------
     dict
         The JSON summary: ``windows``, ``horizon_s``, ``engine``, ``phi_err_median_rad``,
-        ``phi_err_p90_rad``, ``baseline_const_velocity_median_rad``, the error against the
-        horizon (``error_vs_horizon``) and one window's trace (``trace``).
+        ``phi_err_p90_rad``, ``baseline_const_velocity_median_rad`` (pooled over every window
+        of every log), ``logs`` (the same per log: ``name``, ``segment``, ``windows``,
+        ``median_rad``, ``p90_rad``, ``baseline_median_rad``), the error against the horizon
+        (``error_vs_horizon``) and one window's trace of the first log (``trace``).
     """
     if engine not in ENGINES:
         raise UserInputError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     if not 0.0 < horizon <= 10.0:
         raise UserInputError(f"--horizon: must lie in (0, 10] s, got {horizon}")
-    starts = window_starts(log, horizon, stride or horizon / 2)
+    logs = [log] if isinstance(log, RobotLog) else list(log)
     taus = np.linspace(0.0, horizon, 26)
     predict = predict_analytic if engine == "analytic" else _predict_mujoco
-    predicted = predict(params, log, starts, taus)
-    measured = log.ball(starts[:, None] + taus)[0]
-    phi0, dphi0 = log.ball(starts)
-    err = np.abs(predicted - measured)
-    base = np.abs(phi0[:, None] + dphi0[:, None] * taus - measured)
+    parts = []
+    for one in logs:
+        starts = window_starts(one, horizon, stride or horizon / 2)
+        predicted = predict(params, one, starts, taus)
+        measured = one.ball(starts[:, None] + taus)[0]
+        phi0, dphi0 = one.ball(starts)
+        base = np.abs(phi0[:, None] + dphi0[:, None] * taus - measured)
+        parts.append((one, starts, predicted, measured, np.abs(predicted - measured), base))
+    err = np.concatenate([p[4] for p in parts])
+    base = np.concatenate([p[5] for p in parts])
+    first, starts, predicted, measured = parts[0][:4]
     middle = starts.size // 2
     return {
-        "windows": int(starts.size),
+        "windows": int(err.shape[0]),
         "horizon_s": float(horizon),
         "engine": engine,
         "phi_err_median_rad": float(np.median(err[:, -1])),
         "phi_err_p90_rad": float(np.percentile(err[:, -1], 90)),
         "baseline_const_velocity_median_rad": float(np.median(base[:, -1])),
+        "logs": [
+            {
+                "name": Path(one.source).stem,
+                "segment": one.capture.get("segment", 0),
+                "windows": int(e.shape[0]),
+                "median_rad": float(np.median(e[:, -1])),
+                "p90_rad": float(np.percentile(e[:, -1], 90)),
+                "baseline_median_rad": float(np.median(b[:, -1])),
+            }
+            for one, _, _, _, e, b in parts
+        ],  # fmt: skip
         "error_vs_horizon": {
             "tau_s": taus.tolist(),
             "median_rad": np.median(err, axis=0).tolist(),
@@ -136,14 +159,14 @@ def replay(
             "predicted_rad": predicted[middle].tolist(),
             "measured_rad": measured[middle].tolist(),
         },
-        "log": log.describe(),
+        "log": first.describe(),
         "params": params.to_dict(),
         # MuJoCo follows the log's plates at the model's own step (no orbit to choose one by)
         "timestep_s": ContactSettings().timestep if engine == "mujoco" else None,
     }
 
 
-def replay_report(params: RobotParams, log: RobotLog, **kwargs: Any) -> Report:
+def replay_report(params: RobotParams, log: RobotLog | Sequence[RobotLog], **kwargs: Any) -> Report:
     """The ``butterfly-mj replay`` report: the summary and its two figures."""
     summary = replay(params, log, **kwargs)
     return Report(

@@ -14,7 +14,7 @@ from butterfly_mj.model.robots import robot_params
 from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.planning.presets import orbit_from_preset
 from butterfly_mj.runs.episode import run_mujoco_episode
-from butterfly_mj.sensing.robot_log import read_log, write_csv, write_ntnu
+from butterfly_mj.sensing.robot_log import read_log, read_logs, write_csv, write_ntnu
 from butterfly_mj.studies.replay import replay
 
 
@@ -181,3 +181,111 @@ def test_the_free_names_expand_aliases():
     ]  # fmt: skip
     with pytest.raises(UserInputError, match="'spin' is not a parameter"):
         expand_free(ntnu, ["spin"])
+
+
+def _record_lines(columns):
+    """The records write_ntnu writes for ``columns``, one per row (no line ends)."""
+    names = [n for n in ("t", "torque", "theta", "phi", "dtheta", "dphi", "x", "y") if n in columns]
+    data = np.column_stack([np.asarray(columns[n], float) for n in names])
+    return ["[inf] " + ",".join(f"{n}={v:.6g}" for n, v in zip(names, row, strict=True))
+            for row in data]  # fmt: skip
+
+
+_PROMPT = ("\x1b]0;robot@lab: ~/butterfly\x07\x1b[01;32mrobot@lab\x1b[00m:\x1b[01;34m~/butterfly"
+           "\x1b[00m$ ")  # fmt: skip
+
+
+def _capture(runs, *, observer=True, done=False) -> bytes:
+    """A terminal recording of the lab's program with every quirk the issue lists, around the
+    records of each run in ``runs`` (lists of record lines): a non-UTF-8 date, prompts with
+    escapes, backspaced typing and a failed command, build output, status lines, observer
+    estimates each followed by a lone number, ^C before a record, a record cut after a comma
+    in the middle and one cut mid-number at the end, CR LF everywhere."""
+    out = [b"Script started on l\xf8r 19 des 2026 14:02:11 CET\r\n"]
+    text = [
+        _PROMPT + "./x.sh\r\n", "bash: ./x.sh: No such file or directory\r\n",
+        _PROMPT + "cmake .. && make && ./rn\b\bun\x1b[K\r\n",
+        "-- Configuring done\r\n", "-- Build files have been written to: /home/robot/build\r\n",
+        "[ 50%] Built target butterfly\r\n", "[100%] Built target run\r\n",
+    ]  # fmt: skip
+    for r, records in enumerate(runs):
+        text += ["[inf] initializing hardware..\r\n", "[inf] done\r\n", "[inf] 0 0 0\r\n",
+                 "[inf] 0.0132 -0.0021 0.4\r\n",
+                 "[inf] Eps measured 0.01 0.02 0.03\r\n"]  # fmt: skip
+        for i, line in enumerate(records):
+            if i == len(records) // 2:
+                text.append(line.split(",theta=")[0] + ",\r\n")  # an extra record cut short
+            text.append(("^C" if i == len(records) // 3 else "") + line + "\r\n")
+            if observer and i % 7 == 3:
+                text += ["[obs] q1 : 0.1 q2: 2.5 dq1: 0.01 dq2: 1.9\r\n", "0.0417\r\n"]
+        text += ["[inf] ball was lost\r\n", "[inf] stopped\r\n", "\x1b[A\x1b[C" + _PROMPT + "\r\n"]
+        if r == len(runs) - 1:
+            text.append("Script done on l\xf8r 19 des\r\n" if done else "")
+            text.append(records[-1].split(",theta=")[0] + ",theta=26")  # cut at the very end
+    return out[0] + "".join(text).encode("latin-1")
+
+
+def test_a_terminal_capture_replays_as_its_clean_log(ntnu_run, tmp_path):
+    """The lab's files as `script` records them: every quirk skipped and counted, and the
+    replay equals the clean log's exactly."""
+    params, t, states = ntnu_run
+    columns = _ntnu_columns(params, t, states)
+    clean, capture = tmp_path / "clean.log", tmp_path / "capture.log"
+    write_ntnu(clean, columns)
+    records = _record_lines(columns)
+    capture.write_bytes(_capture([records]))
+    a, b = read_log(clean, "ntnu"), read_log(capture, "ntnu")
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.phi, b.phi)
+    observed = len(range(3, len(records), 7))  # an estimate after every 7th record from the 4th
+    assert b.capture["skipped_lines"] == {"script": 1, "prompt": 4, "build": 4, "status": 7,
+                                          "observer": 2 * observed, "truncated": 2}  # fmt: skip
+    assert b.capture["segments"] == 1 and b.capture["observer"].shape == (observed, 5)
+    ra, rb = replay(params, a, horizon=0.5), replay(params, b, horizon=0.5)
+    for key in ("windows", "phi_err_median_rad", "phi_err_p90_rad",
+                "baseline_const_velocity_median_rad"):  # fmt: skip
+        assert ra[key] == rb[key], key
+
+
+def test_strict_refuses_the_first_foreign_line_naming_it(ntnu_run, tmp_path, capsys):
+    params, t, states = ntnu_run
+    capture = tmp_path / "capture.log"
+    capture.write_bytes(_capture([_record_lines(_ntnu_columns(params, t[:400], states[:400]))]))
+    with pytest.raises(UserInputError, match=r"line 1 is not a record \(--strict\): 'Script"):
+        read_log(capture, "ntnu", strict=True)
+    capsys.readouterr()
+    assert main(["replay", "--format", "ntnu", "--strict", str(capture)]) == 2
+    assert "line 1 is not a record (--strict)" in capsys.readouterr().err
+
+
+def test_two_runs_in_one_file_are_two_segments(ntnu_run, tmp_path):
+    """A second `initializing hardware..` and t from 0 again: two runs, each its own log;
+    --segment picks one, replay takes every one."""
+    params, t, states = ntnu_run
+    half = t.size // 2
+    first = _ntnu_columns(params, t[:half], states[:half])
+    second = _ntnu_columns(params, t[half:] - t[half], states[half:], seed=1)
+    capture = tmp_path / "two.log"
+    capture.write_bytes(_capture([_record_lines(first), _record_lines(second)], done=True))
+    logs = read_logs(capture, "ntnu")
+    assert [log.capture["segment"] for log in logs] == [0, 1]
+    assert logs[1].t[0] < 1.0 and logs[0].t[-1] > 10.0
+    assert read_log(capture, "ntnu", segment=1).t[0] == logs[1].t[0]
+    with pytest.raises(UserInputError, match="--segment 2: .* holds 2 run"):
+        read_log(capture, "ntnu", segment=2)
+    # pooled: every window of both runs; per run, what each replays alone
+    pooled = replay(params, logs, horizon=0.5)
+    alone = [replay(params, log, horizon=0.5) for log in logs]
+    assert pooled["windows"] == sum(r["windows"] for r in alone)
+    for row, single in zip(pooled["logs"], alone, strict=True):
+        assert (row["windows"], row["median_rad"]) == (single["windows"],
+                                                       single["phi_err_median_rad"])  # fmt: skip
+    out = tmp_path / "r.json"
+    assert (
+        main(["replay", "--format", "ntnu", "--robot", "ntnu", str(capture), "--json", str(out)])
+        == 0
+    )
+    assert json.loads(out.read_text())["windows"] == pooled["windows"]
+    assert main(["replay", "--format", "ntnu", "--robot", "ntnu", "--segment", "1", str(capture),
+                 "--json", str(out)]) == 0  # fmt: skip
+    assert json.loads(out.read_text())["windows"] == alone[1]["windows"]
