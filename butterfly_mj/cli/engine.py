@@ -199,8 +199,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     the error at the horizon against constant-velocity extrapolation."""
     from butterfly_mj.studies.replay import replay_report
 
-    kw = dict(horizon=args.horizon, engine=args.engine)
+    kw = dict(horizon=args.horizon, engine=args.engine, stride=args.stride)
     report = replay_report(params_from(args), _logs(args), **kw)
+    args.log = args.windows  # the window table is the command's log
     return deliver(args, report)
 
 
@@ -316,4 +317,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_outputs(p, log="write the fitted parameters: STEM.toml")
     p = sub.choices["replay"]
     p.add_argument("--engine", choices=ENGINES, default="analytic", help="the ball's model")
+    add_option(p, "--stride", 0.1, "time between window starts [s] (the literature's 0.1)",
+               lo=0, hi=10, open_lo=True)  # fmt: skip
     add_outputs(p)
+    p.add_argument("--windows", metavar="FILE", type=out_file(".parquet", ".csv"),
+                   help="write one row per window (Parquet or csv)")  # fmt: skip

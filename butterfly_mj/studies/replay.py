@@ -1,22 +1,27 @@
 """Replay a robot log: predict the ball from the measured plate motion, window by window.
 
-Every window starts at a time t0 of the log with the measured (smoothed) ball state (phi,
-phi'); the plates follow the measured (smoothed) theta(t); the ball is predicted over the
-horizon by the analytic ball equation (all windows in one ``solve_ivp`` call, the windows side
-by side in the state vector) or by MuJoCo with its hinge driven along theta(t)
-(:func:`butterfly_mj.mujoco.drive.run_driven`). The error is |phi predicted - phi measured| at
-the horizon; the baseline extrapolates phi at constant velocity. A model that knows the robot
-predicts much better than the baseline; a wrong rim or inertia barely beats it.
+As the literature replays the lab's logs: a window starts every ``stride`` (0.1 s) and is kept
+when the ball moves (phi advances more than 0.05 rad over the horizon) and the camera sees it
+throughout (no gap between camera samples over 30 ms); its start state (phi, phi') is a local
+quadratic fit of the camera samples within 25 ms of t0, the samples dated by the camera delay;
+the plates follow the measured (smoothed) theta(t); the ball is predicted over the horizon by
+the analytic ball equation (all windows in one ``solve_ivp`` call, side by side in the state
+vector) or by MuJoCo with its hinge driven along theta(t)
+(:func:`butterfly_mj.mujoco.drive.run_driven`). The error is |phi predicted - phi camera| at
+the horizon (the camera samples interpolated linearly); the baseline extrapolates the start
+state at constant velocity. A model that knows the robot predicts much better than the
+baseline; a wrong rim or inertia barely beats it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
@@ -25,10 +30,63 @@ from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.sensing.robot_log import RobotLog
 
-__all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts"]
+__all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts",
+           "Windows", "windows", "camera_phi", "STRIDE_S"]  # fmt: skip
 
 Array = NDArray[np.float64]
 ENGINES = ("analytic", "mujoco")
+#: The literature's replay: a window every 0.1 s, kept when phi advances more than 0.05 rad and
+#: the camera has no gap over 30 ms; the start from a fit over +-25 ms of camera samples.
+STRIDE_S, MIN_ADVANCE_RAD, MAX_CAMERA_GAP_S, START_FIT_S = 0.1, 0.05, 0.03, 0.025
+
+
+@dataclasses.dataclass
+class Windows:
+    """The kept windows of one log: start ``t0`` (n,) [s], start state ``phi0``, ``dphi0``
+    [rad, rad/s], the largest camera gap [s], phi's advance [rad] and the peak |theta''|
+    [rad/s^2] over each."""
+
+    t0: Array
+    phi0: Array
+    dphi0: Array
+    camera_gap_s: Array
+    advance_rad: Array
+    ddtheta_peak: Array
+
+
+def camera_phi(log: RobotLog, t: ArrayLike) -> Array:
+    """The camera's phi at times ``t`` [rad]: its samples, interpolated linearly."""
+    return np.interp(t, log.camera_t, log.phi)
+
+
+def windows(log: RobotLog, horizon: float, stride: float = STRIDE_S) -> Windows:
+    """The windows of ``log`` the literature keeps (see the module docstring)."""
+    starts = window_starts(log, horizon, stride)
+    ct, phi = log.camera_t, log.phi
+    lo = np.searchsorted(ct, starts, side="right") - 1
+    hi = np.searchsorted(ct, starts + horizon, side="left")
+    gaps = np.diff(ct)
+    gap = np.array(
+        [gaps[max(a, 0) : max(b, a + 1)].max(initial=0.0) for a, b in zip(lo, hi, strict=True)]
+    )
+    advance = np.abs(camera_phi(log, starts + horizon) - camera_phi(log, starts))
+    keep = (gap <= MAX_CAMERA_GAP_S) & (advance > MIN_ADVANCE_RAD)
+    starts, gap, advance = starts[keep], gap[keep], advance[keep]
+    if starts.size == 0:
+        raise UserInputError(
+            f"log {log.source}: no window where the ball moves more than {MIN_ADVANCE_RAD} rad"
+            " and the camera sees it throughout"
+        )
+    phi0, dphi0 = np.empty(starts.size), np.empty(starts.size)
+    # A quadratic through the camera samples near t0: phi and phi' at t0 (no library fits many
+    # short windows of a scattered series at once; polyfit per window is cheap at this size).
+    for i, t0 in enumerate(starts):
+        near = np.abs(ct - t0) <= START_FIT_S
+        c = np.polyfit(ct[near] - t0, phi[near], 2 if near.sum() > 3 else 1)
+        phi0[i], dphi0[i] = c[-1], c[-2]
+    taus = np.linspace(0.0, horizon, 26)
+    ddtheta = np.abs(log.plate_motion(starts[:, None] + taus)[2]).max(axis=1)
+    return Windows(starts, phi0, dphi0, gap, advance, ddtheta)
 
 
 def window_starts(log: RobotLog, horizon: float, stride: float) -> Array:
@@ -43,16 +101,23 @@ def window_starts(log: RobotLog, horizon: float, stride: float) -> Array:
 
 
 def predict_analytic(
-    params: RobotParams, log: RobotLog, starts: Array, taus: Array, *, geometry=None
+    params: RobotParams,
+    log: RobotLog,
+    starts: Array,
+    taus: Array,
+    *,
+    geometry=None,
+    start: tuple[Array, Array] | None = None,
 ) -> Array:
     """phi at ``starts[:, None] + taus`` [rad], shape (windows, len(taus)), by the analytic ball
-    equation under the log's plate motion (``geometry``: the rim geometry of ``params``, built
-    when not given)."""
+    equation under the log's plate motion from ``start`` = (phi0, phi0') (default: the
+    smoothed ball state at ``starts``; ``geometry``: the rim geometry of ``params``, built when
+    not given)."""
     from scipy.integrate import solve_ivp
 
     model = GeneralizedModel(params, geometry)
     n = starts.size
-    phi0, dphi0 = log.ball(starts)
+    phi0, dphi0 = log.ball(starts) if start is None else start
 
     def rhs(tau: float, y: Array) -> Array:
         th, dth, ddth = log.plate_motion(starts + tau)
@@ -69,12 +134,13 @@ def predict_analytic(
     return sol.y[:n]
 
 
-def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Array) -> Array:
+def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Array, *,
+                    start: tuple[Array, Array]) -> Array:  # fmt: skip
     from butterfly_mj.mujoco.drive import run_driven
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
     sim = ButterflyMujoco.from_params(params)
-    phi0, dphi0 = log.ball(starts)
+    phi0, dphi0 = start
     out = np.empty((starts.size, taus.size))
     for i, t0 in enumerate(starts):
         run = run_driven(sim, log.plate_motion, [0.0, phi0[i], 0.0, dphi0[i]], taus[-1], t0=t0)
@@ -88,7 +154,7 @@ def replay(
     *,
     horizon: float = 0.5,
     engine: str = "analytic",
-    stride: float | None = None,
+    stride: float = STRIDE_S,
 ) -> dict[str, Any]:
     """Replay one log, or several pooled (see the module docstring).
 
@@ -99,8 +165,8 @@ def replay(
     horizon : float
         Prediction horizon [s].
     engine : {"analytic", "mujoco"}
-    stride : float, optional
-        Time between window starts [s] (default: half the horizon).
+    stride : float
+        Time between window starts [s] (the literature's 0.1 s).
 
     Returns
     -------
@@ -119,13 +185,17 @@ def replay(
     taus = np.linspace(0.0, horizon, 26)
     predict = predict_analytic if engine == "analytic" else _predict_mujoco
     parts = []
+    if not (np.isfinite(stride) and stride > 0):
+        raise UserInputError(f"--stride: must be positive, got {stride}")
+    rows = []
     for one in logs:
-        starts = window_starts(one, horizon, stride or horizon / 2)
-        predicted = predict(params, one, starts, taus)
-        measured = one.ball(starts[:, None] + taus)[0]
-        phi0, dphi0 = one.ball(starts)
-        base = np.abs(phi0[:, None] + dphi0[:, None] * taus - measured)
+        w = windows(one, horizon, stride)
+        starts = w.t0
+        predicted = predict(params, one, starts, taus, start=(w.phi0, w.dphi0))
+        measured = camera_phi(one, starts[:, None] + taus)
+        base = np.abs(w.phi0[:, None] + w.dphi0[:, None] * taus - measured)
         parts.append((one, starts, predicted, measured, np.abs(predicted - measured), base))
+        rows.append((one, w, np.abs(predicted - measured), base))
     err = np.concatenate([p[4] for p in parts])
     base = np.concatenate([p[5] for p in parts])
     first, starts, predicted, measured = parts[0][:4]
@@ -160,20 +230,88 @@ def replay(
             "measured_rad": measured[middle].tolist(),
         },
         "log": first.describe(),
+        "stride_s": float(stride),
+        "window_rule": {
+            "min_advance_rad": MIN_ADVANCE_RAD,
+            "max_camera_gap_s": MAX_CAMERA_GAP_S,
+            "start_fit_s": START_FIT_S,
+        },  # fmt: skip
+        "_windows": _window_table(rows, taus),
         "params": params.to_dict(),
         # MuJoCo follows the log's plates at the model's own step (no orbit to choose one by)
         "timestep_s": ContactSettings().timestep if engine == "mujoco" else None,
     }
 
 
+def _window_table(rows, taus: Array) -> dict[str, list]:
+    """One row per window: log, segment, t0, the start state, theta'' peak, camera gap, the
+    error at each horizon sample and the baseline at the horizon."""
+    table: dict[str, list] = {
+        k: []
+        for k in (
+            "log",
+            "segment",
+            "t0_s",
+            "phi0_rad",
+            "dphi0_rad_s",
+            "ddtheta_peak",
+            "camera_gap_s",
+        )
+    }
+    table.update({f"err_{tau:.3f}s": [] for tau in taus[1:]})
+    table["baseline_rad"] = []
+    for log, w, err, base in rows:
+        n = w.t0.size
+        table["log"] += [Path(log.source).stem] * n
+        table["segment"] += [int(log.capture.get("segment", 0))] * n
+        for key, values in (
+            ("t0_s", w.t0),
+            ("phi0_rad", w.phi0),
+            ("dphi0_rad_s", w.dphi0),
+            ("ddtheta_peak", w.ddtheta_peak),
+            ("camera_gap_s", w.camera_gap_s),
+        ):
+            table[key] += values.tolist()
+        for j, tau in enumerate(taus[1:], start=1):
+            table[f"err_{tau:.3f}s"] += err[:, j].tolist()
+        table["baseline_rad"] += base[:, -1].tolist()
+    return table
+
+
+def write_windows(path: str | Path, table: dict[str, list]) -> None:
+    """Write the window table as Parquet (``.parquet``) or csv (``.csv``), atomically."""
+    import csv
+
+    from butterfly_mj.io import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if path.suffix == ".parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            pq.write_table(pa.table(table), tmp)
+        else:
+            with open(tmp, "w", newline="") as f:
+                out = csv.writer(f)
+                out.writerow(table)
+                out.writerows(zip(*table.values(), strict=True))
+
+
 def replay_report(params: RobotParams, log: RobotLog | Sequence[RobotLog], **kwargs: Any) -> Report:
     """The ``butterfly-mj replay`` report: the summary and its two figures."""
     summary = replay(params, log, **kwargs)
+    table = summary.pop("_windows")
+
+    def write(outputs, path) -> None:  # the window table, published with the other outputs
+        outputs.stage(path, lambda tmp: write_windows(tmp, table))
+
     return Report(
         f"replay {summary['log']['source']} ({summary['engine']})",
         summary,
         {"replay_error.png": lambda: plot_error(summary),
          "replay_trace.png": lambda: plot_trace(summary)},
+        write,
     )  # fmt: skip
 
 
