@@ -64,16 +64,14 @@ def cmd_design(args: argparse.Namespace) -> int:
     subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
     and a speed floor (about 10 s). --robust: the preset must meet them planned on every
     corner of a parameter box (--box), the slowest such orbit wins."""
-    from butterfly_mj.planning.design import DesignSettings, parse_box
+    from tqdm import tqdm
+
+    from butterfly_mj.planning.design import DesignSettings, grid_size, parse_box
     from butterfly_mj.planning.report import design_report
 
     box = parse_box(args.box)  # checked even without --robust: a typo is refused before the search
     settings = from_args(DesignSettings, args, robust_box=box if args.robust else (),
                          families=args.families)  # fmt: skip
-    from tqdm import tqdm
-
-    from butterfly_mj.planning.design import grid_size
-
     with tqdm(total=grid_size(settings), desc="design", disable=args.no_progress) as bar:
         report = design_report(params_from(args), settings, top=args.top, progress=bar.update,
                                refine=not args.no_refine)  # fmt: skip

@@ -15,7 +15,7 @@ from butterfly_mj.io import Outputs, Report
 from butterfly_mj.planning.presets import EPISODE_Q_DIAG
 
 __all__ = ["register"]
-
+_to_stderr = lambda text: print(text, file=sys.stderr)  # noqa: E731 (sys.stderr at call time)
 MUJOCO_Q = ",".join(f"{q:g}" for q in EPISODE_Q_DIAG)  # controllers.EPISODE_Q
 
 
@@ -192,16 +192,14 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    """Predict the ball from a log's measured plate motion, window by window.
+    """Predict the ball from logs' measured plate motion, window by window (the literature's).
 
-    From each window's measured (phi, phi'), predict phi over --horizon under the measured
-    theta(t) with the analytic ball equation or MuJoCo (hinge driven along theta(t)); report
-    the error at the horizon against constant-velocity extrapolation."""
-    from butterfly_mj.studies.replay import replay_report
+    From each window's camera (phi, phi'), predict phi over --horizon under the measured theta(t)
+    (analytic ball equation, or MuJoCo's hinge driven along it); error against the camera."""
+    from butterfly_mj.studies.replay import ReplaySettings, replay_report
 
-    kw = dict(horizon=args.horizon, engine=args.engine, stride=args.stride)
+    kw = dict(horizon=args.horizon, **vars(from_args(ReplaySettings, args)))
     report = replay_report(params_from(args), _logs(args), **kw)
-    args.log = args.windows  # the window table is the command's log
     return deliver(args, report)
 
 
@@ -210,31 +208,18 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
     Fit --free (--param's names, or damping, rolling, rim) to the analytic replay's phi errors on
     each log but its last --holdout; --log STEM writes the fitted parameters to STEM.toml."""
-    from butterfly_mj.studies.fit import fit_report
+    from butterfly_mj.studies.fit import FitSettings, fit_report
 
-    report = fit_report(params_from(args), _logs(args), args.free.split(","),
-                        horizon=args.horizon, holdout=args.holdout)  # fmt: skip
+    kw = dict(horizon=args.horizon, **from_args(FitSettings, args).options())
+    with _bar(args, 60, "fit", unit="eval") as bar:  # least_squares' evaluation budget
+        report = fit_report(params_from(args), _logs(args), progress=bar.update, **kw)
     return deliver(args, report)
 
 
 def _logs(args: argparse.Namespace) -> list:
-    """Every run of every LOG (or run --segment of each), with the skipped lines said once."""
-    from butterfly_mj.sensing.capture import describe_skipped
-    from butterfly_mj.sensing.robot_log import read_log, read_logs
+    from butterfly_mj.sensing.robot_log import LogReading, read_many
 
-    kw = dict(camera_delay=args.camera_delay, strict=args.strict)
-    logs = []
-    for path in args.logs:
-        runs = (read_logs(path, args.format, **kw) if args.segment is None
-                else [read_log(path, args.format, segment=args.segment, **kw)])  # fmt: skip
-        if runs[0].capture:
-            print(
-                f"log {path}: {len(runs)} run(s) used,"
-                f" {describe_skipped(runs[0].capture['skipped_lines'])}",
-                file=sys.stderr,
-            )
-        logs += runs
-    return logs
+    return read_many(args.logs, from_args(LogReading, args), say=_to_stderr)
 
 
 def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> None:
@@ -249,8 +234,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.runs.episode import SensorSettings, VideoSettings
     from butterfly_mj.sensing.camera_model import CameraModel
-    from butterfly_mj.sensing.robot_log import FORMATS
-    from butterfly_mj.studies.replay import ENGINES
+    from butterfly_mj.sensing.robot_log import LogReading
+    from butterfly_mj.studies.fit import FitSettings
+    from butterfly_mj.studies.replay import ReplaySettings
 
     p = command(sub, "mjcf", cmd_mjcf)
     help = "output folder (default: the source's models/butterfly_robot)"
@@ -305,20 +291,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     for name, func in (("replay", cmd_replay), ("fit", cmd_fit)):
         p = command(sub, name, func)
         p.add_argument("logs", metavar="LOG", type=Path, nargs="+", help="the log file(s)")
-        p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or ntnu")
+        add_options(p, LogReading)
         add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
-        add_option(p, "--camera-delay", None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1)
-        add_option(p, "--segment", None, "ntnu: only run K of a file holding several (from 0;"
-                   " default every run)", lo=0, hi=1000, kind=int)  # fmt: skip
-        p.add_argument("--strict", action="store_true",
-                       help="ntnu: refuse any line that is not a whole record")  # fmt: skip
-    add_option(p, "--free", "R_b,J_b", "parameters to fit, NAME,NAME,...", kind=str)
-    add_option(p, "--holdout", 0.25, "held-out end of each log", lo=0, hi=0.9, open_lo=True)
+    add_options(p, FitSettings)
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, log="write the fitted parameters: STEM.toml")
     p = sub.choices["replay"]
-    p.add_argument("--engine", choices=ENGINES, default="analytic", help="the ball's model")
-    add_option(p, "--stride", 0.1, "time between window starts [s] (the literature's 0.1)",
-               lo=0, hi=10, open_lo=True)  # fmt: skip
+    add_options(p, ReplaySettings)
     add_outputs(p)
-    p.add_argument("--windows", metavar="FILE", type=out_file(".parquet", ".csv"),
-                   help="write one row per window (Parquet or csv)")  # fmt: skip
+    windows = out_file(".parquet", ".csv")
+    p.add_argument("--windows", dest="log", metavar="FILE", type=windows, help="a row per window")

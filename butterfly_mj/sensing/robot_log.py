@@ -31,6 +31,7 @@ import csv
 import dataclasses
 import math
 import re
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +39,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import setting
 
-__all__ = ["RobotLog", "read_log", "read_logs", "FORMATS", "write_csv", "write_ntnu"]
+__all__ = [
+    "RobotLog",
+    "LogReading",
+    "read_log",
+    "read_logs",
+    "read_many",
+    "FORMATS",
+    "write_csv",
+    "write_ntnu",
+]
 
 Array = NDArray[np.float64]
 FORMATS = ("csv", "ntnu")
@@ -271,6 +282,42 @@ def _clean(path: Path, cols: dict[str, Array], delay: float, info: dict, smoothi
         t=cols["t"], theta=cols["theta"], camera_t=camera_t, phi=np.unwrap(phi),
         torque=cols.get("torque"), source=str(path), capture=info, **smoothing,
     )  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class LogReading:
+    """How the logs are read (the command line's options; each field's range is declared)."""
+
+    format: str = setting("csv", "csv (default) or ntnu", choices=FORMATS)
+    camera_delay: float | None = setting(
+        None, "camera age [s] (csv 0, ntnu 0.0085)", lo=0, hi=1, optional=True
+    )
+    segment: int | None = setting(
+        None, "ntnu: only run K of a file holding several (from 0; default every run)", lo=0,
+        hi=1000, kind=int, optional=True,
+    )  # fmt: skip
+    strict: bool = setting(False, "ntnu: refuse any line that is not a whole record", kind=bool)
+
+
+def read_many(
+    paths: Sequence[str | Path], reading: LogReading | None = None, *,
+    say: Callable[[str], None] | None = None,
+) -> list[RobotLog]:  # fmt: skip
+    """Every run of every log of ``paths`` (or run ``reading.segment`` of each); ``say`` gets
+    one line per capture: the runs used and the lines skipped by kind."""
+    from butterfly_mj.sensing.capture import describe_skipped
+
+    r = reading or LogReading()
+    options = {"camera_delay": r.camera_delay, "strict": r.strict}
+    logs: list[RobotLog] = []
+    for path in paths:
+        runs = (read_logs(path, r.format, **options) if r.segment is None
+                else [read_log(path, r.format, segment=r.segment, **options)])  # fmt: skip
+        if say is not None and runs[0].capture:
+            skipped = describe_skipped(runs[0].capture["skipped_lines"])
+            say(f"log {path}: {len(runs)} run(s) used, {skipped}")
+        logs += runs
+    return logs
 
 
 def write_csv(path: str | Path, columns: dict[str, ArrayLike]) -> None:

@@ -1,9 +1,10 @@
 """Replay a robot log: predict the ball from the measured plate motion, window by window.
 
 As the literature replays the lab's logs: a window starts every ``stride`` (0.1 s) and is kept
-when the ball moves (phi advances more than 0.05 rad over the horizon) and the camera sees it
-throughout (no gap between camera samples over 30 ms); its start state (phi, phi') is a local
-quadratic fit of the camera samples within 25 ms of t0, the samples dated by the camera delay;
+when the ball moves (phi's path over the horizon exceeds 0.05 rad: its advance on a rolling
+run) and the camera sees it throughout (no gap between camera samples over 30 ms); its start
+state (phi, phi') is a local cubic fit of the camera samples around t0 (the log's
+Savitzky-Golay filter over 51 ms), the samples dated by the camera delay;
 the plates follow the measured (smoothed) theta(t); the ball is predicted over the horizon by
 the analytic ball equation (all windows in one ``solve_ivp`` call, side by side in the state
 vector) or by MuJoCo with its hinge driven along theta(t)
@@ -24,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import setting
 from butterfly_mj.io import Report
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.params import RobotParams
@@ -31,13 +33,22 @@ from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.sensing.robot_log import RobotLog
 
 __all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts",
-           "Windows", "windows", "camera_phi", "STRIDE_S"]  # fmt: skip
+           "Windows", "windows", "camera_phi", "STRIDE_S", "ReplaySettings"]  # fmt: skip
 
 Array = NDArray[np.float64]
 ENGINES = ("analytic", "mujoco")
 #: The literature's replay: a window every 0.1 s, kept when phi advances more than 0.05 rad and
-#: the camera has no gap over 30 ms; the start from a fit over +-25 ms of camera samples.
-STRIDE_S, MIN_ADVANCE_RAD, MAX_CAMERA_GAP_S, START_FIT_S = 0.1, 0.05, 0.03, 0.025
+#: the camera has no gap over 30 ms.
+STRIDE_S, MIN_ADVANCE_RAD, MAX_CAMERA_GAP_S = 0.1, 0.05, 0.03
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplaySettings:
+    """How ``replay`` predicts (the command line's options, ranges declared)."""
+
+    engine: str = setting("analytic", "the ball's model", choices=ENGINES)
+    stride: float = setting(STRIDE_S, "time between window starts [s] (the literature's 0.1)",
+                            lo=0, hi=10, open_lo=True)  # fmt: skip
 
 
 @dataclasses.dataclass
@@ -69,7 +80,10 @@ def windows(log: RobotLog, horizon: float, stride: float = STRIDE_S) -> Windows:
     gap = np.array(
         [gaps[max(a, 0) : max(b, a + 1)].max(initial=0.0) for a, b in zip(lo, hi, strict=True)]
     )
-    advance = np.abs(camera_phi(log, starts + horizon) - camera_phi(log, starts))
+    # How far the ball moves over the window: the path of phi (its net advance on a rolling
+    # run, where the literature states the rule; a rocking ball's path counts both ways).
+    steps = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(phi)))])
+    advance = np.interp(starts + horizon, ct, steps) - np.interp(starts, ct, steps)
     keep = (gap <= MAX_CAMERA_GAP_S) & (advance > MIN_ADVANCE_RAD)
     starts, gap, advance = starts[keep], gap[keep], advance[keep]
     if starts.size == 0:
@@ -77,13 +91,7 @@ def windows(log: RobotLog, horizon: float, stride: float = STRIDE_S) -> Windows:
             f"log {log.source}: no window where the ball moves more than {MIN_ADVANCE_RAD} rad"
             " and the camera sees it throughout"
         )
-    phi0, dphi0 = np.empty(starts.size), np.empty(starts.size)
-    # A quadratic through the camera samples near t0: phi and phi' at t0 (no library fits many
-    # short windows of a scattered series at once; polyfit per window is cheap at this size).
-    for i, t0 in enumerate(starts):
-        near = np.abs(ct - t0) <= START_FIT_S
-        c = np.polyfit(ct[near] - t0, phi[near], 2 if near.sum() > 3 else 1)
-        phi0[i], dphi0[i] = c[-1], c[-2]
+    phi0, dphi0 = log.ball(starts)  # the local (Savitzky-Golay) fit of the camera samples
     taus = np.linspace(0.0, horizon, 26)
     ddtheta = np.abs(log.plate_motion(starts[:, None] + taus)[2]).max(axis=1)
     return Windows(starts, phi0, dphi0, gap, advance, ddtheta)
@@ -232,9 +240,9 @@ def replay(
         "log": first.describe(),
         "stride_s": float(stride),
         "window_rule": {
-            "min_advance_rad": MIN_ADVANCE_RAD,
+            "min_path_rad": MIN_ADVANCE_RAD,
             "max_camera_gap_s": MAX_CAMERA_GAP_S,
-            "start_fit_s": START_FIT_S,
+            "start_fit_window_s": first.ball_window_s,
         },  # fmt: skip
         "_windows": _window_table(rows, taus),
         "params": params.to_dict(),
