@@ -24,6 +24,7 @@ from benchmarks import (  # noqa: E402
     bench_campaign,
     bench_commands,
     bench_episode,
+    bench_fit,
     bench_model,
     bench_mujoco,
     bench_render,
@@ -50,6 +51,7 @@ SECTIONS = [
     ("Rendering (640 x 480, EGL/Mesa on the CPU)", bench_render.run),
     ("Campaigns (one MuJoCo thread per chunk)", bench_campaign.run),
     ("Whole commands (fresh cache folder, then warm)", bench_commands.run),
+    ("Fitting the lab's captures (butterfly-mj fit)", bench_fit.run),
 ]
 
 
