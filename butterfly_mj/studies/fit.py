@@ -286,6 +286,45 @@ def fit(
     }  # fmt: skip
 
 
+def free_oscillation(params: RobotParams, log: RobotLog) -> dict[str, Any] | None:
+    """For a log of the ball rocking on held plates (theta moves less than 0.01 rad): its
+    oscillation period and energy lost per swing, measured on the log and simulated by
+    ``verify fixed-plates`` from the log's first turning point with ``params``; None for a log
+    whose plates move."""
+    from types import SimpleNamespace
+
+    from butterfly_mj.model.dynamics import ExcessiveModel
+    from butterfly_mj.studies.verify import (
+        VerifySettings,
+        _maxima_times,
+        energy_loss_per_swing,
+        fixed_plates,
+    )
+
+    if np.ptp(log.theta) > 0.01:
+        return None
+    lo, hi = log.span
+    t = np.arange(lo + log.ball_window_s, hi - log.ball_window_s, 1e-3)
+    phi, dphi = log.ball(t)
+    theta = float(np.mean(log.theta))
+    turns = np.flatnonzero(np.diff(np.sign(dphi)) != 0) + 1
+    if turns.size < 3:
+        return None
+    model = ExcessiveModel(params)
+    seen = SimpleNamespace(states=np.column_stack([np.full_like(t, theta), phi, 0 * t, dphi]))
+    peaks = _maxima_times(t, phi)
+    start = turns[0]
+    settings = VerifySettings(duration=min(600.0, float(t[-1] - t[start])),
+                              phi0=float(phi[start]), tilt=theta)  # fmt: skip
+    simulated, _ = fixed_plates(params, settings, rtol=1e-9, atol=1e-11)
+    return {
+        "period_s": {"log": float(np.mean(np.diff(peaks))) if peaks.size >= 2 else None,
+                     "fitted_model": simulated["oscillation_period_s"]},
+        "energy_loss_per_swing": {"log": energy_loss_per_swing(model, seen),
+                                  "fitted_model": simulated["energy_loss_per_swing"]},
+    }  # fmt: skip
+
+
 def fit_report(base: RobotParams, logs: Sequence[RobotLog], free: Sequence[str] = ("R_b", "J_b"),
                **kwargs: Any):  # fmt: skip
     """The ``butterfly-mj fit`` report; its ``log`` writer saves the fitted parameters as TOML
@@ -295,6 +334,9 @@ def fit_report(base: RobotParams, logs: Sequence[RobotLog], free: Sequence[str] 
     result = fit(base, logs, free, **kwargs)
     fitted: RobotParams = result.pop("params")
     summary = {**result, "params": fitted.to_dict(), "logs": [log.describe() for log in logs]}
+    rocking = [free_oscillation(fitted, log) for log in logs]
+    if any(r is not None for r in rocking):  # the plates held: compare with verify fixed-plates
+        summary["free_oscillation"] = rocking
     note = f"butterfly-mj fit of {', '.join(free)} on {len(logs)} log(s)"
 
     def write(outputs, stem) -> None:

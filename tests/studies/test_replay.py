@@ -166,6 +166,14 @@ def test_fit_on_the_command_line_recovers_the_dissipation_of_a_fixed_plate_log(t
     assert data["fitted"]["rolling_resistance"] == pytest.approx(5e-5, rel=0.02)
     held = data["holdout_median_rad"]
     assert held["after"] < held["before"] / 100
+    # verify fixed-plates with the fitted values swings as the log did
+    (rocking,) = data["free_oscillation"]
+    assert rocking["period_s"]["fitted_model"] == pytest.approx(
+        rocking["period_s"]["log"], rel=0.01
+    )
+    loss = rocking["energy_loss_per_swing"]
+    assert loss["log"] > 0.1  # it really loses energy
+    assert loss["fitted_model"] == pytest.approx(loss["log"], abs=0.02)
     fitted = load_params(stem.with_suffix(".toml"))
     assert fitted.ball_damping == data["fitted"]["ball_damping"] and fitted.rim == truth.rim
     # names the fit does not know are refused on the command line
