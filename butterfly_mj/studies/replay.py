@@ -181,7 +181,9 @@ def replay(
     dict
         The JSON summary: ``windows``, ``horizon_s``, ``engine``, ``phi_err_median_rad``,
         ``phi_err_p90_rad``, ``baseline_const_velocity_median_rad`` (pooled over every window
-        of every log), ``logs`` (the same per log: ``name``, ``segment``, ``windows``,
+        of every log), ``observer`` (the start states against the lab controller's own
+        estimate, when a capture has it), ``logs`` (the same per log: ``name``, ``segment``,
+        ``windows``,
         ``median_rad``, ``p90_rad``, ``baseline_median_rad``), the error against the horizon
         (``error_vs_horizon``) and one window's trace of the first log (``trace``).
     """
@@ -215,6 +217,7 @@ def replay(
         "phi_err_median_rad": float(np.median(err[:, -1])),
         "phi_err_p90_rad": float(np.percentile(err[:, -1], 90)),
         "baseline_const_velocity_median_rad": float(np.median(base[:, -1])),
+        "observer": _against_observer(rows),
         "logs": [
             {
                 "name": Path(one.source).stem,
@@ -249,6 +252,25 @@ def replay(
         # MuJoCo follows the log's plates at the model's own step (no orbit to choose one by)
         "timestep_s": ContactSettings().timestep if engine == "mujoco" else None,
     }
+
+
+def _against_observer(rows) -> dict[str, Any] | None:
+    """How the windows' start states compare with the lab controller's own estimate (the
+    capture's observer channel, interpolated at each start): median |difference| of phi and
+    phi'; None when no log has the channel."""
+    d_phi, d_dphi = [], []
+    for log, w, _, _ in rows:
+        obs = log.capture.get("observer") if log.capture else None
+        if obs is None or len(obs) < 2:
+            continue
+        inside = (w.t0 >= obs[0, 0]) & (w.t0 <= obs[-1, 0])
+        d_phi.append(np.abs(w.phi0[inside] - np.interp(w.t0[inside], obs[:, 0], obs[:, 2])))
+        d_dphi.append(np.abs(w.dphi0[inside] - np.interp(w.t0[inside], obs[:, 0], obs[:, 4])))
+    if not d_phi or not sum(d.size for d in d_phi):
+        return None
+    phi, dphi = np.concatenate(d_phi), np.concatenate(d_dphi)
+    return {"windows": int(phi.size), "phi_median_abs_diff_rad": float(np.median(phi)),
+            "dphi_median_abs_diff_rad_s": float(np.median(dphi))}  # fmt: skip
 
 
 def _window_table(rows, taus: Array) -> dict[str, list]:

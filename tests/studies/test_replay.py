@@ -203,12 +203,13 @@ _PROMPT = ("\x1b]0;robot@lab: ~/butterfly\x07\x1b[01;32mrobot@lab\x1b[00m:\x1b[0
            "\x1b[00m$ ")  # fmt: skip
 
 
-def _capture(runs, *, observer=True, done=False) -> bytes:
+def _capture(runs, *, observer=True, done=False, estimates=None) -> bytes:
     """A terminal recording of the lab's program with every quirk the issue lists, around the
     records of each run in ``runs`` (lists of record lines): a non-UTF-8 date, prompts with
     escapes, backspaced typing and a failed command, build output, status lines, observer
-    estimates each followed by a lone number, ^C before a record, a record cut after a comma
-    in the middle and one cut mid-number at the end, CR LF everywhere."""
+    estimates each followed by a lone number (``estimates``: per run, the (n, 4) states they
+    print, one per record; else constants), ^C before a record, a record cut after a comma in
+    the middle and one cut mid-number at the end, CR LF everywhere."""
     out = [b"Script started on l\xf8r 19 des 2026 14:02:11 CET\r\n"]
     text = [
         _PROMPT + "./x.sh\r\n", "bash: ./x.sh: No such file or directory\r\n",
@@ -225,7 +226,9 @@ def _capture(runs, *, observer=True, done=False) -> bytes:
                 text.append(line.split(",theta=")[0] + ",\r\n")  # an extra record cut short
             text.append(("^C" if i == len(records) // 3 else "") + line + "\r\n")
             if observer and i % 7 == 3:
-                text += ["[obs] q1 : 0.1 q2: 2.5 dq1: 0.01 dq2: 1.9\r\n", "0.0417\r\n"]
+                q = (0.1, 2.5, 0.01, 1.9) if estimates is None else estimates[r][i]
+                text += ["[obs] q1 : {:.6g} q2: {:.6g} dq1: {:.6g} dq2: {:.6g}\r\n".format(*q),
+                         "0.0417\r\n"]  # fmt: skip
         text += ["[inf] ball was lost\r\n", "[inf] stopped\r\n", "\x1b[A\x1b[C" + _PROMPT + "\r\n"]
         if r == len(runs) - 1:
             text.append("Script done on l\xf8r 19 des\r\n" if done else "")
@@ -241,7 +244,8 @@ def test_a_terminal_capture_replays_as_its_clean_log(ntnu_run, tmp_path):
     clean, capture = tmp_path / "clean.log", tmp_path / "capture.log"
     write_ntnu(clean, columns)
     records = _record_lines(columns)
-    capture.write_bytes(_capture([records]))
+    truth = np.column_stack([np.interp(columns["t"], t, states[:, j]) for j in range(4)])
+    capture.write_bytes(_capture([records], estimates=[truth]))
     a, b = read_log(clean, "ntnu"), read_log(capture, "ntnu")
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_array_equal(a.phi, b.phi)
@@ -250,6 +254,10 @@ def test_a_terminal_capture_replays_as_its_clean_log(ntnu_run, tmp_path):
                                           "observer": 2 * observed, "truncated": 2}  # fmt: skip
     assert b.capture["segments"] == 1 and b.capture["observer"].shape == (observed, 5)
     ra, rb = replay(params, a, horizon=0.5), replay(params, b, horizon=0.5)
+    # the observer channel, here MuJoCo's true state: the windows' start estimates against it
+    assert ra["observer"] is None and rb["observer"]["windows"] == rb["windows"]
+    assert rb["observer"]["phi_median_abs_diff_rad"] < 2e-3
+    assert rb["observer"]["dphi_median_abs_diff_rad_s"] < 0.05
     for key in ("windows", "phi_err_median_rad", "phi_err_p90_rad",
                 "baseline_const_velocity_median_rad"):  # fmt: skip
         assert ra[key] == rb[key], key
