@@ -43,6 +43,11 @@ __all__ = [
 ]  # fmt: skip
 
 
+def __dir__() -> list[str]:
+    """The public API (its names load lazily, so they are listed here)."""
+    return sorted({*globals(), *__all__})
+
+
 def __getattr__(name: str):
     if name in __all__:
         from butterfly_mj import api

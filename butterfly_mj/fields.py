@@ -22,13 +22,13 @@ import argparse
 import dataclasses
 import math
 from collections.abc import Callable, Iterable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import check_log_stem, check_output_dir, check_output_file
 
-__all__ = ["setting", "check", "flag_of", "add_options", "add_option", "from_args", "size",
-           "out_file", "out_dir", "log_stem"]  # fmt: skip
+__all__ = ["Parser", "setting", "check", "flag_of", "add_options", "add_option", "from_args",
+           "size", "out_file", "out_dir", "log_stem"]  # fmt: skip
 
 
 def _declaration(
@@ -158,6 +158,14 @@ def from_args(cls: Any, args: argparse.Namespace, **changes: Any) -> Any:
     """An instance of ``cls`` from the parsed options of its declared fields (and ``changes``)."""
     values = {n: getattr(args, n) for n in _declared(cls) if hasattr(args, n)}
     return cls(**{**values, **changes})
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, its errors one line (``PROG: error: MESSAGE``, exit 2) without the
+    usage block (``--help`` shows it)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 # argparse types beyond a field's kind: refused at parse time, the message naming the flag.

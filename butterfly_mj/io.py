@@ -31,6 +31,7 @@ Progress = Callable[[int], None]
 __all__ = [
     "Progress",
     "Report",
+    "versions",
     "atomic_path",
     "write_json",
     "save_figure",
@@ -298,6 +299,19 @@ class Outputs:
         self.discard()
 
 
+def versions() -> dict[str, str]:
+    """The versions a result came from: MuJoCo's and this package's (every --json has them)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for key, dist in (("mujoco", "mujoco"), ("butterfly_mj", "butterfly-mj")):
+        try:
+            out[key] = version(dist)
+        except PackageNotFoundError:
+            out[key] = "unknown"
+    return out
+
+
 @dataclasses.dataclass
 class Report:
     """What a study returns for a command to publish: a title, the JSON summary, figures made on
@@ -344,7 +358,7 @@ class Report:
             print(self.text())
         with out or Outputs() as staged:
             if json_path:
-                staged.json(json_path, self.summary)
+                staged.json(json_path, {**self.summary, "versions": versions()})
             for name, draw in self.figures.items() if plot_dir else ():
                 staged.figure(Path(plot_dir) / name, draw(), dpi=120)
             if log_stem and self.log is not None:

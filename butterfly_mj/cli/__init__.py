@@ -13,7 +13,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from butterfly_mj import __version__
+from butterfly_mj import __version__, fields
 from butterfly_mj.errors import NoSolution, UserInputError
 
 __all__ = ["main", "build_parser"]
@@ -23,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``butterfly-mj`` (all subcommands)."""
     from butterfly_mj.cli import analytic, camera, campaign, engine
 
-    parser = argparse.ArgumentParser(
+    parser = fields.Parser(  # errors in one line; the subcommands' parsers too
         prog="butterfly-mj",
         description="Model, plan, stabilise and simulate the Butterfly Robot; validate in MuJoCo.",
         epilog="Run `butterfly-mj COMMAND --help` for a command's options.",

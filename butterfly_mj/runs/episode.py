@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.params import RobotParams
@@ -125,6 +126,12 @@ def sensing_controller(params, sim, controller, sensor: SensorSettings, camera: 
     return wrapped, rendered
 
 
+def _camera_changed(camera: CameraModel) -> bool:
+    """Whether any setting of ``camera`` but its seed differs from the default camera's."""
+    default = CameraModel(seed=camera.seed)
+    return any(v != getattr(default, k) for k, v in vars(camera).items())
+
+
 def orbit_metadata(orbit: PeriodicOrbit, name: str | None = None) -> dict[str, Any]:
     """The orbit's description for summaries and logs."""
     return {
@@ -153,6 +160,13 @@ def run_mujoco_episode(
     sensor = sensor or SensorSettings()
     sim = ButterflyMujoco.from_params(params, timestep=timestep)
     x0 = start_state(orbit, start)
+    if sensor.sensor == "state" and (
+        sensor.camera_calibration is not None or (camera is not None and _camera_changed(camera))
+    ):  # a camera setting that would do nothing: refused, naming both
+        raise UserInputError(
+            "--camera-*: the camera model's settings act only with --sensor camera-model or"
+            " camera (the API: sensor=...); this episode reads the state (--sensor state)"
+        )
     if camera is None:
         camera = with_calibration(CameraModel(seed=config.seed), sensor.camera_calibration)
     wrapped, rendered = sensing_controller(params, sim, controller, sensor, camera, config)

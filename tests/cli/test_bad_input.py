@@ -103,6 +103,7 @@ ONE_COMMAND = [
         "--camera-calibration",
     ),
     ("episode", "estimator psd negative", ["--estimator-psd", "-1"], "--estimator-psd"),
+    ("episode", "camera option without a camera", ["--camera-rate", "30"], "--sensor"),
     ("camera calibrate", "rate zero", ["--camera-rate", "0"], "--camera-rate"),
     ("camera calibrate", "size", ["--camera-size", "2000x10"], "--camera-size"),
     ("camera calibrate", "periods zero", ["--periods", "0"], "--periods"),
@@ -271,3 +272,33 @@ def test_a_computation_without_an_answer_exits_1(monkeypatch, capsys):
     assert main(["stabilize"]) == 1
     err = capsys.readouterr().err
     assert "no solution" in err and "spectral radius 1.2" in err
+
+
+def test_an_argparse_error_is_one_line(capsys):
+    """A range or choice error prints its one line, not argparse's usage block (the README's
+    promise: one line naming the flag)."""
+    for argv in (["plan", "--fn-min", "-1"], ["episode", "--sensor", "lidar"], ["nowhere"],
+                 ["campaign", "run", "quick", "--workers", "0"]):  # fmt: skip
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "error:" in err[0], err
+
+
+def test_every_json_names_the_versions_it_came_from(tmp_path):
+    from importlib.metadata import version
+
+    import mujoco
+
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--json", str(out)]) == 0
+    import json
+
+    versions = json.loads(out.read_text())["versions"]
+    assert versions == {"mujoco": mujoco.__version__, "butterfly_mj": version("butterfly-mj")}
+
+
+def test_the_package_lists_its_api():
+    import butterfly_mj
+
+    assert set(butterfly_mj.__all__) <= set(dir(butterfly_mj))
+    assert callable(butterfly_mj.episode)
