@@ -26,7 +26,9 @@ def test_publish_writes_the_summary_figures_and_log(tmp_path, capsys):
         json_path=tmp_path / "s.json", plot_dir=tmp_path, log_stem=tmp_path / "run"
     )
     assert sorted(p.name for p in written) == ["a.png", "run.npz", "s.json"]
-    assert json.loads((tmp_path / "s.json").read_text()) == {"x": 1.5}
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert data.pop("versions").keys() == {"mujoco", "butterfly_mj"}  # every JSON says them
+    assert data == {"x": 1.5}
     assert np.load(tmp_path / "run.npz")["t"].tolist() == [0.0, 1.0, 2.0]
     assert "wrote" in capsys.readouterr().out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "run.npz", "s.json"]
