@@ -201,7 +201,23 @@ class OrbitSpec:
             return plan_orbit(reduced, phi0, phidot0)
 
         inputs = {"params": params.to_dict(), "orbit": self.describe()}
-        return cache.cached("orbit", inputs, compute)
+        try:
+            return cache.cached("orbit", inputs, compute)
+        except UserInputError as exc:
+            hint = self._robot_hint(params)
+            if not hint:
+                raise
+            raise type(exc)(f"{exc}{hint}") from None  # the same kind: callers catch it by it
+
+    def _robot_hint(self, params: RobotParams) -> str:
+        """A pointer to the robot's own orbit, when ``params`` is a preset robot planned with
+        another robot's orbit (the NTNU robot cannot run the report robot's designed orbit)."""
+        from butterfly_mj.model.robots import ROBOT_ORBITS, robot_params
+
+        for name, (own, _) in ROBOT_ORBITS.items():
+            if robot_params(name) == params and self.vhc != own:
+                return f" (the {name} robot's own orbit is --vhc {own})"
+        return ""
 
 
 def orbit_from_preset(params: RobotParams, name: str) -> PeriodicOrbit:

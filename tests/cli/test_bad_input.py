@@ -302,3 +302,18 @@ def test_the_package_lists_its_api():
 
     assert set(butterfly_mj.__all__) <= set(dir(butterfly_mj))
     assert callable(butterfly_mj.episode)
+
+
+def test_the_ntnu_robot_on_another_robots_orbit_is_pointed_to_its_own(capsys):
+    """--robot ntnu alone plans the report robot's designed orbit, below the NTNU robot's
+    separatrix: the message says which orbit is the robot's own."""
+    from butterfly_mj.planning.presets import OrbitSpec
+    from butterfly_mj.planning.reduced import FeasibilityError
+
+    assert main(["plan", "--robot", "ntnu", "--no-cache"]) == 2
+    assert capsys.readouterr().err.strip().endswith("(the ntnu robot's own orbit is --vhc ntnu)")
+    assert main(["plan", "--robot", "ntnu", "--vhc", "ntnu", "--no-cache"]) == 0
+    from butterfly_mj.model.robots import robot_params
+
+    with pytest.raises(FeasibilityError):  # the kind of error is kept for its catchers
+        OrbitSpec("designed").plan(robot_params("ntnu"))
