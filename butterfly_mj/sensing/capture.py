@@ -53,6 +53,8 @@ _LONE_NUMBER = re.compile(r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$")
 _BUILD = re.compile(
     r"^\s*(-- |\[\s*\d+%\]|Scanning dependencies|Consolidate compiler|make(\[\d+\])?:)"
 )
+#: Marks a second ``initializing hardware..`` among the records: a new run starts there.
+_RESTART: dict[str, float] = {}
 #: A run starts again when t falls back by more than this [s] (repeats and small steps back
 #: are the logger's own quirks, not a new run).
 _RESTART_S = 1.0
@@ -113,7 +115,7 @@ def parse_capture(text: str, *, strict: bool = False, where: str = "log") -> Cap
     a whole record, naming its number and text; ``where`` names the file in messages."""
     skipped: Counter = Counter()
     records: list[tuple[int, dict[str, float]]] = []  # (segment, record)
-    observed: list[tuple[int, float, tuple[float, ...]]] = []
+    observed: list[tuple[int, tuple[float, ...]]] = []  # (records before it, estimate)
     segment, last_t, after_observer = 0, None, False
     lines = text.split("\n")
     if lines and lines[-1] == "":
@@ -121,19 +123,18 @@ def parse_capture(text: str, *, strict: bool = False, where: str = "log") -> Cap
     candidates: list[tuple[int, str, dict[str, float] | None]] = []
     for number, raw in enumerate(lines, start=1):
         line = strip_terminal(raw)
-        kind = None
         match = _RECORD.search(line)
         if match:
             candidates.append((number, line, _record(match[1])))
             after_observer = False
             continue
+        obs = None
         if after_observer and _LONE_NUMBER.match(line):
             kind = "observer"  # the number the controller prints after its estimate
         elif (obs := _OBSERVER.search(line)) is not None:
             kind = "observer"
             try:
-                values = tuple(float(v) for v in obs.groups())
-                observed.append((len(candidates), number, values))
+                observed.append((len(candidates), tuple(float(v) for v in obs.groups())))
             except ValueError:
                 pass
         elif line.startswith(("Script started on", "Script done on")):
@@ -143,24 +144,24 @@ def parse_capture(text: str, *, strict: bool = False, where: str = "log") -> Cap
         elif _STATUS.match(line):
             kind = "status"
             if "initializing hardware" in line and candidates:
-                candidates.append((number, "", {"__restart__": 1.0}))
+                candidates.append((number, "", _RESTART))
         else:
             kind = "prompt"
-        after_observer = kind == "observer" and _OBSERVER.search(line) is not None
+        after_observer = obs is not None
         if strict and line.strip():
             raise UserInputError(
                 f"{where}: line {number} is not a record (--strict): {raw.strip()[:80]!r}"
             )
         skipped[kind] += 1
     # A whole record has every field the file's records have (the most common set).
-    sets = Counter(frozenset(r) for _, _, r in candidates if r and "__restart__" not in r)
+    sets = Counter(frozenset(r) for _, _, r in candidates if r and r is not _RESTART)
     full = max(sets, key=lambda s: (sets[s], len(s))) if sets else frozenset()
     obs_at: dict[int, list[tuple[float, ...]]] = {}
-    for index, _, values in observed:
+    for index, values in observed:
         obs_at.setdefault(index, []).append(values)
     observer: list[list[tuple[float, ...]]] = [[]]
     for index, (number, line, rec) in enumerate(candidates):
-        if rec is not None and "__restart__" in rec:
+        if rec is _RESTART:
             if records and records[-1][0] == segment:
                 segment += 1
                 observer.append([])

@@ -31,7 +31,7 @@ from butterfly_mj.io import Progress
 from butterfly_mj.model.geometry import RimGeometry
 from butterfly_mj.model.params import DISSIPATION, ParameterError, RobotParams, is_settable
 from butterfly_mj.sensing.robot_log import RobotLog
-from butterfly_mj.studies.replay import Windows, camera_phi, windows
+from butterfly_mj.studies.replay import Windows, camera_phi, predict_pooled, windows
 
 __all__ = ["fit", "fit_report", "expand_free", "ALIASES", "FitSettings"]
 
@@ -111,36 +111,6 @@ def _thin(w: Windows, at_most: int | None) -> Windows:
     if at_most is None or w.t0.size <= at_most:
         return w
     return _take(w, np.unique(np.linspace(0, w.t0.size - 1, at_most).round().astype(int)))
-
-
-def predict_pooled(params: RobotParams, logs: Sequence[RobotLog], parts: Sequence[Windows],
-                   taus: Array, *, geometry=None) -> list[Array]:  # fmt: skip
-    """phi at each part's ``t0[:, None] + taus`` [rad], every window of every log in one
-    ``solve_ivp`` (the windows side by side in the state vector)."""
-    from scipy.integrate import solve_ivp
-
-    from butterfly_mj.model.dynamics import GeneralizedModel
-
-    model = GeneralizedModel(params, geometry)
-    sizes = [w.t0.size for w in parts]
-    n = sum(sizes)
-    t0 = np.concatenate([w.t0 for w in parts])
-    edges = np.cumsum([0, *sizes])
-    y0 = np.concatenate([np.concatenate([w.phi0 for w in parts]),
-                         np.concatenate([w.dphi0 for w in parts])])  # fmt: skip
-
-    def rhs(tau: float, y: Array) -> Array:
-        th, dth, ddth = (np.empty(n) for _ in range(3))
-        for log, a, b in zip(logs, edges[:-1], edges[1:], strict=True):  # per log, not window
-            th[a:b], dth[a:b], ddth[a:b] = log.plate_motion(t0[a:b] + tau)
-        state = np.column_stack([th, y[:n], dth, y[n:]])
-        return np.concatenate([y[n:], model.ball_acceleration(state, ddth)])
-
-    # RK45 at 1e-7, as replay's (theta'' is piecewise linear: a high-order method crawls).
-    sol = solve_ivp(rhs, (0.0, taus[-1]), y0, method="RK45", rtol=1e-7, atol=1e-9, t_eval=taus)
-    if not sol.success:
-        raise RuntimeError(f"fit: integration failed: {sol.message}")
-    return [sol.y[a:b] for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def _lower_bound(base: RobotParams, name: str) -> float:
@@ -227,7 +197,8 @@ def fit(
         geometry = RimGeometry(params, n_grid=4096) if rebuild else base_geometry
         parts = (train_parts, test_parts)[which]
         live = [i for i, w in enumerate(parts) if w.t0.size]
-        pred = predict_pooled(params, [logs[i] for i in live], [parts[i] for i in live], taus,
+        windows_of = [(parts[i].t0, parts[i].phi0, parts[i].dphi0) for i in live]
+        pred = predict_pooled(params, [logs[i] for i in live], windows_of, taus,
                               geometry=geometry)  # fmt: skip
         return [p - measured[which][i] for p, i in zip(pred, live, strict=True)]
 

@@ -32,8 +32,9 @@ from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.settings import ContactSettings
 from butterfly_mj.sensing.robot_log import RobotLog
 
-__all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "window_starts",
-           "Windows", "windows", "camera_phi", "STRIDE_S", "ReplaySettings"]  # fmt: skip
+__all__ = ["ENGINES", "replay", "replay_report", "predict_analytic", "predict_pooled",
+           "window_starts", "Windows", "windows", "camera_phi", "STRIDE_S",
+           "ReplaySettings"]  # fmt: skip
 
 Array = NDArray[np.float64]
 ENGINES = ("analytic", "mujoco")
@@ -121,25 +122,43 @@ def predict_analytic(
     equation under the log's plate motion from ``start`` = (phi0, phi0') (default: the
     smoothed ball state at ``starts``; ``geometry``: the rim geometry of ``params``, built when
     not given)."""
+    phi0, dphi0 = log.ball(starts) if start is None else start
+    return predict_pooled(params, [log], [(starts, phi0, dphi0)], taus, geometry=geometry)[0]
+
+
+def predict_pooled(
+    params: RobotParams,
+    logs: Sequence[RobotLog],
+    parts: Sequence[tuple[Array, Array, Array]],
+    taus: Array,
+    *,
+    geometry=None,
+) -> list[Array]:
+    """phi at each part's ``t0[:, None] + taus`` [rad] for parts (t0, phi0, phi0') of the
+    logs, every window of every log in one ``solve_ivp`` (side by side in the state vector)."""
     from scipy.integrate import solve_ivp
 
     model = GeneralizedModel(params, geometry)
-    n = starts.size
-    phi0, dphi0 = log.ball(starts) if start is None else start
+    t0 = np.concatenate([p[0] for p in parts])
+    n = t0.size
+    edges = np.cumsum([0, *(p[0].size for p in parts)])
+    y0 = np.concatenate([np.concatenate([p[1] for p in parts]),
+                         np.concatenate([p[2] for p in parts])])  # fmt: skip
 
     def rhs(tau: float, y: Array) -> Array:
-        th, dth, ddth = log.plate_motion(starts + tau)
+        th, dth, ddth = (np.empty(n) for _ in range(3))
+        for log, a, b in zip(logs, edges[:-1], edges[1:], strict=True):  # per log, not window
+            th[a:b], dth[a:b], ddth[a:b] = log.plate_motion(t0[a:b] + tau)
         state = np.column_stack([th, y[:n], dth, y[n:]])
         return np.concatenate([y[n:], model.ball_acceleration(state, ddth)])
 
     # RK45 at 1e-7: theta'' is interpolated linearly between the smoothing grid's points, a kink
     # every millisecond that makes a high-order method crawl (DOP853 at 1e-9: 20 s for a 30 s
     # log, the same errors to 3 digits; this: about 1 s).
-    sol = solve_ivp(rhs, (0.0, taus[-1]), np.concatenate([phi0, dphi0]), method="RK45",
-                    rtol=1e-7, atol=1e-9, t_eval=taus)  # fmt: skip
+    sol = solve_ivp(rhs, (0.0, taus[-1]), y0, method="RK45", rtol=1e-7, atol=1e-9, t_eval=taus)
     if not sol.success:
         raise RuntimeError(f"replay: integration failed: {sol.message}")
-    return sol.y[:n]
+    return [sol.y[a:b] for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Array, *,
