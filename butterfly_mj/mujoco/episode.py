@@ -24,7 +24,6 @@ True
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -38,12 +37,10 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Progress, to_jsonable
 from butterfly_mj.model.dynamics import ExcessiveModel, contact_forces
-from butterfly_mj.model.xp import SCALAR
-from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.log import EpisodeLog
-from butterfly_mj.mujoco.native import period_steps
+from butterfly_mj.mujoco.loop import ControlLoop, control_substeps, termination_for
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
-from butterfly_mj.mujoco.termination import Termination
+from butterfly_mj.mujoco.termination import DIVERGED, Termination
 from butterfly_mj.outcome import REASONS
 
 __all__ = ["Controller", "EpisodeConfig", "run_episode", "termination_for", "check_control_period"]
@@ -89,20 +86,6 @@ class EpisodeConfig:
         check(self)
 
 
-def termination_for(sim_params, timestep: float, config: EpisodeConfig) -> Termination:
-    """The end rule of episodes with ``config`` on a robot of ``sim_params``."""
-    reach = sim_params.rim.max_radius() + sim_params.R_b
-    return Termination.for_robot(
-        reach,
-        timestep=timestep,
-        lost_contact_s=config.lost_contact_s,
-        slip_threshold=config.slip_threshold,
-        settle_s=config.settle_s,
-        converge_tol=config.converge_tol,
-        judge_window_s=config.judge_window_s,
-    )
-
-
 def check_control_period(controller: Any, control_rate: float) -> None:
     """Refuse a control rate whose hold is not the one the controller's gains were designed for.
 
@@ -119,11 +102,6 @@ def check_control_period(controller: Any, control_rate: float) -> None:
             f" the controller's gains were designed for a {1e3 * hold:g} ms hold (its"
             f" hold_period); run at {1.0 / hold:g} Hz or design the gains at {control_rate:g} Hz"
         )
-
-
-def control_substeps(timestep: float, control_rate: float) -> int:
-    """Physics steps per control period (at least one)."""
-    return max(1, int(round(1.0 / (control_rate * timestep))))
 
 
 def run_episode(
@@ -166,7 +144,6 @@ def run_episode(
     check_control_period(controller, config.control_rate)
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)
-    rule = termination_for(sim.params, dt, config)
     per_control = control_substeps(dt, config.control_rate)
     n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
     n_rows = -(-n_ctrl // config.log_every)
@@ -177,61 +154,43 @@ def run_episode(
             " GiB); shorten the episode or log less often (log_every)"
         )
     frame_interval = (frame_interval_s or 1 / 30) if frame_callback is not None else None
-    sim.set_state(x0)
-    physics = period_steps(sim, native=native)
-    physics.load()
+    loop = ControlLoop(sim, config, native=native)
+    loop.reset(x0)
+    rule, per_control, n_ctrl = loop.rule, loop.per_control, loop.n_ctrl
     fast = controller.torque_from_floats
     limit, log_every = config.torque_limit, config.log_every
     rows: list[tuple] = []
     forces: list[tuple] = []
-    reason = done = k = drops = 0
+    reason = done = k = 0
     next_frame = 0.0
-    warn, ctrl, act = sim._warnings, sim._ctrl, sim.actuator
-    qpos, ball_y, ball_z = sim._qpos, sim.ball.y, sim.ball.z
-    floats, begin, run_steps = sim._floats, physics.begin, physics.steps
-    plate_frame, ball_angle = contact.plate_frame, contact.ball_angle
+    qpos, ball_z = sim._qpos, sim.ball.z
+    read, finite, begin, finish = loop.read, loop.finite, loop.begin, loop.finish
     mj_kinematics = mujoco.mj_kinematics
-    isfinite = math.isfinite
     start, cpu0 = time.perf_counter(), time.process_time()
-    # One control period: read the state, compute the torque, pose the boxes (and the contact
-    # impedance), log; then the period's physics steps with the torque held, the boxes re-posed
-    # before each (``physics``: Python or native). The end rule is judged once per period.
+    # One control period (ControlLoop, the Gymnasium environments' too): read the state,
+    # compute the torque, set it and the contact impedance, log; then the period's physics
+    # steps with the torque held. The end rule is judged once per period.
     for k in range(n_ctrl):
         step = k * per_control
-        th, dth, px, py, vx, vy = floats()
-        cx, cy, rvx, rvy = plate_frame(th, dth, px, py, vx, vy, SCALAR)
-        phi, dphi, sim._turns = ball_angle(cx, cy, rvx, rvy, sim._turns, sim._last_phi, SCALAR)
-        sim._last_phi = phi
-        x = (th, phi, dth, dphi)
-        if not (isfinite(th) and isfinite(phi) and isfinite(dth) and isfinite(dphi)):
-            reason = 1  # diverged
+        x = read()
+        if not finite(x):
+            reason = DIVERGED
             break
         u = float(fast(*x))
         if limit is not None:
             u = min(max(u, -limit), limit)
-        if act >= 0:
-            ctrl[act] = u  # before begin(): the impedance reads the plate's acceleration
-        slip = begin()
+        slip = begin(u)
         logged = k % log_every == 0
         if logged:
             rows.append((step * dt, *x, u, slip, float(qpos[ball_z])))
         if frame_interval is not None and step * dt >= next_frame - 1e-9:
-            physics.store()
+            loop.store()
             mj_kinematics(m, d)  # draw the state the controller just read, not the last step's
             frame_callback(sim, step * dt, np.array(x))
             next_frame += frame_interval
-        longest, drops = run_steps(per_control, step, rule, logged)
+        reason = finish(slip, logged)
         if logged:
-            forces.append(physics.force)
-        reason = rule.reason_code(
-            step=step,
-            finite=True,
-            warned=any(warn.tolist()),
-            slip=slip,
-            without=longest,
-            ball_y=qpos[ball_y],
-            xp=SCALAR,
-        )
+            forces.append(loop.force)
         if progress is not None:
             done += 1
             if done == 1000:
@@ -239,11 +198,12 @@ def run_episode(
                 done = 0
         if reason:
             break
-    physics.store()
+    loop.store()
+    drops = loop.drops
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
     if progress is not None and done:
         progress(done)
-    physics_steps = (k + (reason != 1)) * per_control
+    physics_steps = (k + (reason != DIVERGED)) * per_control
     return _make_log(
         sim,
         controller,
