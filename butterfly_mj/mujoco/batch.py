@@ -103,6 +103,9 @@ class BatchRunner:
         self._boxes = [m.body("contact_front").id, m.body("contact_back").id]
         self._depth = float(m.geom("edge_front").size[1])
         self._vartheta = np.zeros(nsim)
+        self.qacc = self.batch.bind("qacc")
+        #: consecutive physics steps without contact of each simulation (the end rule's count)
+        self.without = np.zeros(nsim, dtype=int)
         self._turns = np.zeros(nsim)
         self._last_phi = np.zeros(nsim)
         self._tangent = (np.ones(nsim), np.zeros(nsim))
@@ -124,27 +127,32 @@ class BatchRunner:
         return slice(None) if ids is None else np.asarray(ids, dtype=np.intp)
 
     # ------------------------------------------------------------------ state
-    def set_states(self, states: ArrayLike) -> None:
-        """Set every simulation from generalized states (nsim, 4), rolling, in contact."""
-        x = np.asarray(states, dtype=float).reshape(self.nsim, 4)
+    def set_states(self, states: ArrayLike, ids: ArrayLike | None = None) -> None:
+        """Set the simulations ``ids`` (default all) from generalized states (n, 4), rolling,
+        in contact; the others are untouched."""
+        sel = self._all if ids is None else self._all[np.asarray(ids, dtype=np.intp)]
+        x = np.asarray(states, dtype=float).reshape(sel.size, 4)
         if not np.all(np.isfinite(x)):
             raise UserInputError("states: must be finite")
         pose = contact.ball_pose_from_state(self.geometry, self.radius, x, self._penetration)
-        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self.batch.reset(None if ids is None else sel, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         q, v = self.qpos, self.qvel
-        q[:, self._hq] = x[:, 0]
-        v[:, self._hv] = x[:, 2]
+        q[sel, self._hq] = x[:, 0]
+        v[sel, self._hv] = x[:, 2]
         b = self.ball
-        q[:, b.x], q[:, b.y], q[:, b.z] = pose["x"], pose["y"], 0.0
-        q[:, b.quat] = [1.0, 0.0, 0.0, 0.0]
-        v[:, b.vx], v[:, b.vy], v[:, b.vz] = pose["vx"], pose["vy"], 0.0
-        v[:, b.omega] = 0.0
-        v[:, b.omega.stop - 1] = pose["spin"]  # about the world z (identity orientation)
-        self._vartheta[:] = pose["vartheta"]  # in place: the native poses point into it
-        self._turns = pose["turns"]
-        self._last_phi = x[:, 1].copy()
-        self.update_contact_geometry()
-        self.batch.forward()
+        for column, value in ((b.x, pose["x"]), (b.y, pose["y"]), (b.z, 0.0)):
+            q[sel, column] = value
+        q[np.ix_(sel, np.arange(b.quat.start, b.quat.stop))] = [1.0, 0.0, 0.0, 0.0]
+        for column, value in ((b.vx, pose["vx"]), (b.vy, pose["vy"]), (b.vz, 0.0)):
+            v[sel, column] = value
+        v[np.ix_(sel, np.arange(b.omega.start, b.omega.stop))] = 0.0
+        v[sel, b.omega.stop - 1] = pose["spin"]  # about the world z (identity orientation)
+        self._vartheta[sel] = pose["vartheta"]  # in place: the native poses point into it
+        self._turns[sel] = pose["turns"]
+        self._last_phi[sel] = x[:, 1]
+        self.without[sel] = 0
+        self.update_contact_geometry(None if ids is None else sel)
+        self.batch.forward(None if ids is None else sel)
 
     def _plate_frame(self, sel) -> tuple[Array, Array, Array, Array, Array, Array]:
         q, v = self.qpos[sel], self.qvel[sel]
@@ -230,6 +238,57 @@ class BatchRunner:
         if torques is not None:
             self.ctrl[sel, 0] = torques
         self.batch.step(None if ids is None else sel)
+
+    def control_period(
+        self, torques: Array, ids: NDArray[np.intp], rule, step: int, per_control: int,
+        kicks=None,
+    ) -> tuple[Array, Array, NDArray[np.int_]]:  # fmt: skip
+        """One control period of the simulations ``ids`` (the structure of a single episode's,
+        :class:`~butterfly_mj.mujoco.loop.ControlLoop`): hold ``torques`` (n,) [N m], set the
+        contact impedance, then ``per_control`` physics steps from physics step ``step``, under
+        the end ``rule``. ``kicks`` (a sweep's impulses) act over the first step.
+
+        Returns
+        -------
+        fn : (n,) contact normal force on the ball [N], solved at the period's first step
+        slip : (n,) slip speed at the period's start [m/s]
+        code : (n,) end codes (:data:`~butterfly_mj.outcome.REASONS` indices, 0: go on)
+        """
+        self.ctrl[ids, 0] = torques  # the impedance reads the plate's acceleration under it
+        self.update_contact_geometry(ids, impedance=True)
+        slip = self.slip_speeds(ids)
+        longest = np.zeros(ids.size, dtype=int)
+        bx, by = self.ball.vx, self.ball.vy  # the ball's in-plane dofs
+        for sub in range(per_control):
+            if sub:
+                self.update_contact_geometry(ids, impedance=False)
+            self.advance(None, ids)
+            if sub == 0:
+                # The summed contact force on the ball, solved at the state before the step,
+                # along the outward normal n_out = k x tau of that state's tangent (world); at
+                # each period's first step, as a single episode reads its forces (less an
+                # impulse's force acting in that step).
+                tx, ty = self.world_tangents(ids)
+                ax, ay = self.qacc[ids, bx], self.qacc[ids, by]
+                fn = self.params.m * (-ax * ty + (ay + self.params.g) * tx)
+                if kicks is not None and kicks.active.size:
+                    fn -= -kicks.qfrc[ids, bx] * ty + kicks.qfrc[ids, by] * tx
+                if kicks is not None:
+                    kicks.stop()
+            self.without[ids] = rule.count_without_contact(
+                self.without[ids], self.ncon[ids], step + sub
+            )
+            longest = np.maximum(longest, self.without[ids])
+        code = rule.reason_code(
+            step=step,
+            finite=True,
+            warned=self.warnings(ids) > 0,
+            slip=slip,
+            without=longest,
+            ball_y=self.ball_heights(ids),
+            xp=VECTOR,
+        )
+        return fn, slip, code
 
     def step(self, torques: ArrayLike | None = None, ids: ArrayLike | None = None) -> None:
         """Pose the boxes, apply plate torques and advance the simulations ``ids`` one step."""

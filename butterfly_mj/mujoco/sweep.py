@@ -31,7 +31,6 @@ from numpy.typing import NDArray
 
 from butterfly_mj.control import as_controller
 from butterfly_mj.io import Progress
-from butterfly_mj.model.xp import VECTOR
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import (
     EpisodeConfig,
@@ -225,12 +224,8 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
     per_control = control_substeps(dt, config.control_rate)
     n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
     recorder = rule.recorder(n, end_s=n_ctrl * per_control * dt, control_period=per_control * dt)
-    qacc = runner.batch.bind("qacc")
-    bx, by = runner.ball.vx, runner.ball.vy  # the ball's in-plane dofs
-    mass, gravity_y = params.m, -params.g
     reason = np.zeros(n, dtype=int)
     end = np.full(n, n_ctrl * per_control)
-    without = np.zeros(n, dtype=int)
     alive = np.arange(n)
     limit = config.torque_limit
     limits = perturbation.torque_limit
@@ -269,42 +264,10 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
         u = actuation.applied(u, k, alive)
         if kicks is not None:
             kicks.start(k, alive)
-        runner.ctrl[alive, 0] = u  # the impedance reads the plate's acceleration under it
-        runner.update_contact_geometry(alive, impedance=True)
-        slip = runner.slip_speeds(alive)
-        longest = np.zeros(alive.size, dtype=int)
-        for sub in range(per_control):
-            if sub:
-                runner.update_contact_geometry(alive, impedance=False)
-            runner.advance(u if sub == 0 else None, alive)
-            if sub == 0:
-                # The summed contact force on the ball, solved at the state before the step,
-                # along the outward normal n_out = k x tau of that state's tangent (world); at
-                # each period's first step, as a single episode reads its forces (less an
-                # impulse's force acting in that step).
-                tx, ty = runner.world_tangents(alive)
-                ax, ay = qacc[alive, bx], qacc[alive, by]
-                fn = mass * (-ax * ty + (ay - gravity_y) * tx)
-                if kicks is not None and kicks.active.size:
-                    fn -= -kicks.qfrc[alive, bx] * ty + kicks.qfrc[alive, by] * tx
-            if sub == 0 and kicks is not None:
-                kicks.stop()
-            without[alive] = rule.count_without_contact(
-                without[alive], runner.ncon[alive], step + sub
-            )
-            longest = np.maximum(longest, without[alive])
+        fn, slip, code = runner.control_period(u, alive, rule, step, per_control, kicks)
         steps_done += alive.size * per_control
         recorder.record(alive, step * dt, np.linalg.norm(x_perp, axis=1), fn=fn, slip=slip,
                         torque=u, settled=rule.settled(step))  # fmt: skip
-        code = rule.reason_code(
-            step=step,
-            finite=True,
-            warned=runner.warnings(alive) > 0,
-            slip=slip,
-            without=longest,
-            ball_y=runner.ball_heights(alive),
-            xp=VECTOR,
-        )
         ended = code > 0
         if ended.any():
             reason[alive[ended]] = code[ended]
