@@ -19,8 +19,8 @@ demo: $(STAMP)
 	$(BIN)/butterfly-mj demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check butterfly_mj controllers tests benchmarks
-	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks
+	$(BIN)/ruff check butterfly_mj controllers tests benchmarks examples
+	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks examples
 
 # The fast suite (and the doctests), under 10 minutes on 2 cores; one process per core.
 test: $(STAMP) lint

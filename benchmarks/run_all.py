@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchmarks import (  # noqa: E402
     bench_campaign,
     bench_commands,
+    bench_envs,
     bench_episode,
     bench_fit,
     bench_model,
@@ -47,6 +48,11 @@ SECTIONS = [
         "Closed-loop episodes (designed orbit, Q = 1,1,10, 1 kHz control, from rest, 10 s;"
         " least CPU of 3 interleaved runs)",
         bench_episode.run,
+    ),
+    (
+        "Gymnasium environments (designed orbit, the LQR inside, 1 kHz; best wall time of 3"
+        " interleaved runs)",
+        bench_envs.run,
     ),
     ("Rendering (640 x 480, EGL/Mesa on the CPU)", bench_render.run),
     ("Campaigns (one MuJoCo thread per chunk)", bench_campaign.run),

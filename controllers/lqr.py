@@ -121,6 +121,14 @@ class TransverseLQR:
             axis=-1,
         )
 
+    def transverse_from_floats(
+        self, theta: float, phi: float, dtheta: float, dphi: float
+    ) -> tuple[float, float, float]:
+        """:meth:`transverse` of one state given as floats (one table row: the per-step path
+        of an environment's reward)."""
+        row = self._table.row(phi)
+        return theta - row[0] - phi, dtheta - row[1] * dphi, dphi - row[3]
+
     def gains_at(self, phi: ArrayLike) -> Array:
         """K(phi) = (k_y, k_dy, k_z) as tabulated, shape ``S + (3,)``."""
         return self._lookup(np.asarray(phi, dtype=float))[..., 4:7]

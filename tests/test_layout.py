@@ -3,7 +3,8 @@
 infra (errors, io, cache, fields, outcome) <- model <- planning <- controllers; model <- mujoco
 (which never imports planning or controllers); model <- sensing (estimator, camera model); runs
 (the closed loop as a user runs it: the episode, campaigns) use model, planning, mujoco and
-sensing; studies (the report's) use those and runs; only the cli wires controllers in. Every
+sensing; studies (the report's) use those and runs; only the cli and the Gymnasium environments
+(envs) wire controllers in. Every
 import statement counts, at module level or inside a function; no layer and no module is on an
 import cycle.
 """
@@ -27,6 +28,8 @@ ALLOWED = {
     "runs": {"model", "planning", "mujoco", "sensing"},
     "studies": {"model", "planning", "mujoco", "sensing", "runs"},
     "cli": {"model", "planning", "mujoco", "sensing", "runs", "studies", "controllers", "face"},
+    # the Gymnasium environments: a wing like the cli (they design the gains they reward by)
+    "envs": {"model", "planning", "mujoco", "sensing", "runs", "controllers"},
     "face": {"model", "planning", "mujoco", "sensing", "runs", "studies", "api"},
     "api": {"model", "planning", "mujoco", "sensing", "runs", "studies"},
 }

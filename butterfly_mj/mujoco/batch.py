@@ -254,41 +254,72 @@ class BatchRunner:
         slip : (n,) slip speed at the period's start [m/s]
         code : (n,) end codes (:data:`~butterfly_mj.outcome.REASONS` indices, 0: go on)
         """
-        self.ctrl[ids, 0] = torques  # the impedance reads the plate's acceleration under it
-        self.update_contact_geometry(ids, impedance=True)
-        slip = self.slip_speeds(ids)
+        # All simulations: a slice (and None for MuJoCo), no fancy indexing or id checks.
+        everyone = None if ids.size == self.nsim else ids
+        sel = slice(None) if everyone is None else ids
+        self.ctrl[sel, 0] = torques  # the impedance reads the plate's acceleration under it
+        self.update_contact_geometry(everyone, impedance=True)
+        slip = self.slip_speeds(everyone)
+        if self.engine_contact and kicks is None:
+            fn, longest = self._rollout_period(ids, everyone, sel, rule, step, per_control)
+        else:
+            fn, longest = self._stepped_period(ids, everyone, sel, rule, step, per_control, kicks)
+        code = rule.reason_code(
+            step=step,
+            finite=True,
+            warned=self.warnings(everyone) > 0,
+            slip=slip,
+            without=longest,
+            ball_y=self.ball_heights(everyone),
+            xp=VECTOR,
+        )
+        return fn, slip, code
+
+    def _normal_force(self, everyone, sel, qacc: Array) -> Array:
+        """The summed contact force on the ball along the outward normal n_out = k x tau of the
+        posed tangent (world) [N], from the ball's in-plane accelerations ``qacc`` (n, nv) of
+        the state before a step (the force MuJoCo solved there)."""
+        tx, ty = self.world_tangents(everyone)
+        ax, ay = qacc[:, self.ball.vx], qacc[:, self.ball.vy]
+        return self.params.m * (-ax * ty + (ay + self.params.g) * tx)
+
+    def _rollout_period(self, ids, everyone, sel, rule, step, per_control):
+        """(F_n, longest run without contact) of a period stepped by one ``Batch.rollout``
+        recording the contact count and the accelerations after each substep (the engine's
+        rim contact needs nothing done between substeps; one call instead of one per substep,
+        with the same steps)."""
+        out = self.batch.rollout(per_control, record=["ncon", "qacc"], ids=everyone)
+        ncon = out["ncon"].reshape(ids.size, per_control)
+        fn = self._normal_force(everyone, sel, out["qacc"][:, 0])
+        without, longest = self.without[sel], np.zeros(ids.size, dtype=int)
+        for sub in range(per_control):
+            without = rule.count_without_contact(without, ncon[:, sub], step + sub)
+            longest = np.maximum(longest, without)
+        self.without[sel] = without
+        return fn, longest
+
+    def _stepped_period(self, ids, everyone, sel, rule, step, per_control, kicks):
+        """(F_n, longest run without contact) of a period stepped one substep at a time (the
+        tangent-box path re-poses the boxes before each; impulses act over the first)."""
         longest = np.zeros(ids.size, dtype=int)
         bx, by = self.ball.vx, self.ball.vy  # the ball's in-plane dofs
         for sub in range(per_control):
             if sub:
-                self.update_contact_geometry(ids, impedance=False)
-            self.advance(None, ids)
+                self.update_contact_geometry(everyone, impedance=False)
+            self.advance(None, everyone)
             if sub == 0:
-                # The summed contact force on the ball, solved at the state before the step,
-                # along the outward normal n_out = k x tau of that state's tangent (world); at
-                # each period's first step, as a single episode reads its forces (less an
-                # impulse's force acting in that step).
-                tx, ty = self.world_tangents(ids)
-                ax, ay = self.qacc[ids, bx], self.qacc[ids, by]
-                fn = self.params.m * (-ax * ty + (ay + self.params.g) * tx)
+                # at each period's first step, as a single episode reads its forces (less an
+                # impulse's force acting in that step)
+                fn = self._normal_force(everyone, sel, self.qacc[sel])
                 if kicks is not None and kicks.active.size:
+                    tx, ty = self.world_tangents(everyone)
                     fn -= -kicks.qfrc[ids, bx] * ty + kicks.qfrc[ids, by] * tx
                 if kicks is not None:
                     kicks.stop()
-            self.without[ids] = rule.count_without_contact(
-                self.without[ids], self.ncon[ids], step + sub
-            )
-            longest = np.maximum(longest, self.without[ids])
-        code = rule.reason_code(
-            step=step,
-            finite=True,
-            warned=self.warnings(ids) > 0,
-            slip=slip,
-            without=longest,
-            ball_y=self.ball_heights(ids),
-            xp=VECTOR,
-        )
-        return fn, slip, code
+            without = rule.count_without_contact(self.without[sel], self.ncon[sel], step + sub)
+            self.without[sel] = without
+            longest = np.maximum(longest, without)
+        return fn, longest
 
     def step(self, torques: ArrayLike | None = None, ids: ArrayLike | None = None) -> None:
         """Pose the boxes, apply plate torques and advance the simulations ``ids`` one step."""

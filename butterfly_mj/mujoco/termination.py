@@ -30,6 +30,8 @@ import math
 from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
+
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.xp import SCALAR, VECTOR
 from butterfly_mj.outcome import REASONS, VERDICTS, OutcomeRecorder
@@ -93,6 +95,8 @@ class Termination:
     def count_without_contact(self, without: Any, ncon: Any, step: int) -> Any:
         """Consecutive physics steps without a ball-plate contact, after the settling time
         (integers or integer arrays: the count grows where ``ncon`` is 0 and resets elsewhere)."""
+        if np.ndim(step):  # a step per simulation (environments out of step with each other)
+            return (without + 1) * (ncon == 0) * (np.asarray(step) >= self.settle_steps)
         if step < self.settle_steps:
             return 0 * without
         return (without + 1) * (ncon == 0)
