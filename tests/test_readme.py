@@ -97,3 +97,13 @@ def test_the_readme_commands_do_what_they_say(tmp_path, monkeypatch, capsys, com
         if expected == 0 and flag in argv:
             target = Path(argv[argv.index(flag) + 1])
             assert target.exists() or target.with_suffix(".npz").exists()
+
+
+def test_the_gymnasium_example_holds_the_orbit(tmp_path, monkeypatch, capsys):
+    """The README's environment block: the LQR as a policy ends attracted, with the smallest
+    normal force it prints positive."""
+    (code,) = [body for lang, body in BLOCKS if lang == "python" and "gymnasium" in body]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    verdict, fn_min = capsys.readouterr().out.split()
+    assert verdict == "attracted" and float(fn_min) > 0

@@ -104,6 +104,7 @@ class BatchRunner:
         self._depth = float(m.geom("edge_front").size[1])
         self._vartheta = np.zeros(nsim)
         self.qacc = self.batch.bind("qacc")
+        self._rollout_out: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         #: consecutive physics steps without contact of each simulation (the end rule's count)
         self.without = np.zeros(nsim, dtype=int)
         self._turns = np.zeros(nsim)
@@ -288,9 +289,15 @@ class BatchRunner:
         recording the contact count and the accelerations after each substep (the engine's
         rim contact needs nothing done between substeps; one call instead of one per substep,
         with the same steps)."""
-        out = self.batch.rollout(per_control, record=["ncon", "qacc"], ids=everyone)
+        buffers = self._rollout_out.get((ids.size, per_control)) if everyone is None else None
+        out = self.batch.rollout(per_control, record=["ncon", "qacc"], ids=everyone, out=buffers)
+        if everyone is None:  # reused next period (the records are read before then)
+            self._rollout_out[(ids.size, per_control)] = out
         ncon = out["ncon"].reshape(ids.size, per_control)
         fn = self._normal_force(everyone, sel, out["qacc"][:, 0])
+        if (ncon > 0).all():  # in contact at every substep: every count resets to 0
+            self.without[sel] = 0
+            return fn, np.zeros(ids.size, dtype=int)
         without, longest = self.without[sel], np.zeros(ids.size, dtype=int)
         for sub in range(per_control):
             without = rule.count_without_contact(without, ncon[:, sub], step + sub)
