@@ -37,6 +37,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _exit_if_threads_linger(code: int) -> None:
+    """End the process now with ``code`` when threads other than the main one still run (an
+    interrupted Dask task in a local cluster's thread, a solver's worker thread) or a Dask
+    client was opened (its exit handlers would shut a busy cluster down gracefully, for many
+    seconds): the outputs are already cleaned up, and the interpreter would wait for them."""
+    import threading
+
+    if "distributed" in sys.modules or any(
+        t.is_alive() and not t.daemon for t in threading.enumerate()
+        if t is not threading.main_thread()
+    ):  # fmt: skip
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code (2 for bad input)."""
     os.environ.setdefault("MPLBACKEND", "Agg")  # headless figures, chosen before matplotlib loads
@@ -62,6 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         signum = received_signal() or signal.SIGINT
         print(f"{name}: {'terminated' if signum == signal.SIGTERM else 'interrupted'}",
               file=sys.stderr)  # fmt: skip
+        if argv is None:  # the process's own command: do not wait on threads still working
+            _exit_if_threads_linger(128 + signum)
         return 128 + signum
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`)
         sys.stderr.close()

@@ -13,9 +13,11 @@ nominal robot; the parent process alone writes files.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -179,11 +181,33 @@ def _check_analytic(spec: CampaignSpec) -> None:
 #: Where a process's chunks report their episode-steps as they go (None: nowhere): the
 #: parent's callback in-process, a queue's ``put`` in a worker of :func:`_results`.
 _STEPS: Callable[[int], None] | None = None
+#: How long ``--engine dask`` waits for its scheduler [s].
+CONNECT_TIMEOUT_S = 10.0
 
 
-def _report_to(queue) -> None:  # a worker's initializer
+def _worker_init(queue) -> None:
+    """A worker's initializer: Ctrl-C is the parent's to handle (it ends the workers), so a
+    worker ignores SIGINT rather than die mid-task printing its own traceback (or holding the
+    pool's queue lock, which hung the parent's clean-up); reports go to ``queue``."""
     global _STEPS
-    _STEPS = queue.put
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _STEPS = queue.put if queue is not None else None
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """SIGINT ignored while worker processes are started here (in the main thread): they
+    inherit the disposition (a blocked mask is not inherited by spawned interpreters), so a
+    Ctrl-C that reaches the whole process group while they import is this process's alone. The
+    window is the pool constructor's, which returns once the processes are started."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _task(args: tuple) -> tuple[int, dict[str, np.ndarray]]:
@@ -234,7 +258,7 @@ def _write_chunk(out: Path, number: int, columns: dict[str, np.ndarray]) -> None
         pq.write_table(table, tmp)
 
 
-def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | None,
+def _results(engine: str, tasks: list[tuple], workers: int, client=None,
              steps: Callable[[int], None] | None = None) -> Iterator:  # fmt: skip
     """(chunk number, columns) as the chunks finish; ``steps`` (local engine) gets the
     episode-steps of batched chunks while they run."""
@@ -253,29 +277,62 @@ def _results(engine: str, tasks: list[tuple], workers: int, scheduler: str | Non
         if queue is not None:  # the workers' reports, passed on in this process
             drain = threading.Thread(target=_drain, args=(queue, steps), daemon=True)
             drain.start()
-        init = dict(initializer=_report_to, initargs=(queue,)) if queue is not None else {}
-        with context.Pool(workers, **init) as pool:
-            try:
-                yield from pool.imap_unordered(_task, tasks)
-                if queue is not None:  # every report is in: the workers are idle
-                    queue.put(None)
-                    drain.join()
-            finally:
-                # An interrupted run loses only the chunks in flight. (Its drain thread, a
-                # daemon, stays blocked: a killed worker may hold the queue's lock.)
+        pool = None
+        try:
+            with _workers_ignore_sigint():
+                pool = context.Pool(workers, initializer=_worker_init, initargs=(queue,))
+            yield from pool.imap_unordered(_task, tasks)
+            if queue is not None:  # every report is in: the workers are idle
+                queue.put(None)
+                drain.join()
+        finally:
+            # An interrupted run loses only the chunks in flight. (Its drain thread, a daemon,
+            # stays blocked: a killed worker may hold the queue's lock.)
+            if pool is not None:
                 pool.terminate()
     else:
+        from distributed import as_completed
+
+        futures = [client.submit(_task, t, pure=False) for t in tasks]
         try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise UserInputError("--engine dask: install butterfly-mj[cluster]") from None
-        with Client(scheduler) as client:
-            futures = [client.submit(_task, t, pure=False) for t in tasks]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            finally:
-                client.cancel(futures)
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            with contextlib.suppress(Exception):  # what is left after an interrupt or error
+                client.cancel([f for f in futures if not f.done()], force=True)
+
+
+def _dask_client(scheduler: str | None):
+    """The Dask client of ``--engine dask`` (connected before any output is written)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UserInputError("--engine dask: install butterfly-mj[cluster]") from None
+    return _connect(Client, scheduler)
+
+
+def _close(client, *, graceful: bool) -> None:
+    """Close the client (and a local cluster) after a finished run. After an interrupt or an
+    error leave it: Dask's shutdown of a busy cluster can take many seconds and log tracebacks
+    from its threads, so ``butterfly-mj`` ends the process instead (its interrupt handling)."""
+    if graceful:
+        client.close()
+
+
+def _connect(client_class, scheduler: str | None):
+    """A Dask client of ``scheduler`` (None: a local cluster), or a one-line error naming it
+    when it cannot be reached within :data:`CONNECT_TIMEOUT_S`."""
+    if scheduler is None:
+        # A local cluster of threads: a Ctrl-C reaches this process alone (worker processes
+        # would get it too, and print their own tracebacks), and MuJoCo steps outside the GIL.
+        return client_class(processes=False, timeout=CONNECT_TIMEOUT_S)
+    try:
+        return client_class(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UserInputError(
+            f"--scheduler {scheduler}: cannot reach the Dask scheduler within"
+            f" {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _drain(queue, steps: Callable[[int], None]) -> None:
@@ -326,15 +383,22 @@ def run_campaign(
         raise UserInputError(f"--model: one of {', '.join(MODELS)}, got {model!r}")
     if model == "analytic":
         _check_analytic(spec)  # before any work or folder
-    done = _prepare(out, spec, chunks, resume, model)
-    tasks = [(spec, c, controller, model) for c in chunks if c.number not in done]
-    workers = workers or os.cpu_count() or 1
-    for number, columns in _results(engine, tasks, workers, scheduler):
-        _write_chunk(out, number, columns)
-        if on_chunk is not None:
-            on_chunk(columns)
-        if progress is not None:
-            progress(len(columns["episode"]))
+    client = _dask_client(scheduler) if engine == "dask" else None  # reachable, or refused
+    finished = False
+    try:
+        done = _prepare(out, spec, chunks, resume, model)
+        tasks = [(spec, c, controller, model) for c in chunks if c.number not in done]
+        workers = workers or os.cpu_count() or 1
+        for number, columns in _results(engine, tasks, workers, client):
+            _write_chunk(out, number, columns)
+            if on_chunk is not None:
+                on_chunk(columns)
+            if progress is not None:
+                progress(len(columns["episode"]))
+        finished = True
+    finally:
+        if client is not None:
+            _close(client, graceful=finished)
     return {"chunks": len(chunks), "chunks_run": len(tasks), "chunks_skipped": len(done),
             "episodes": spec.size, "timestep_s": _timestep_of(spec, model)}  # fmt: skip
 
@@ -363,7 +427,7 @@ def run_in_memory(
     tasks = [(spec, c, controller, "mujoco", plant) for c in spec.chunks()]
     parts = []
     workers = workers or os.cpu_count() or 1
-    for _, columns in _results("local", tasks, workers, None, steps=progress):
+    for _, columns in _results("local", tasks, workers, steps=progress):
         parts.append(columns)
     joined = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
     order = np.argsort(joined["episode"], kind="stable")
