@@ -30,6 +30,7 @@ Progress = Callable[[int], None]
 
 __all__ = [
     "Progress",
+    "run_interruptibly",
     "Report",
     "versions",
     "atomic_path",
@@ -297,6 +298,35 @@ class Outputs:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.discard()
+
+
+def run_interruptibly(func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
+                      **kwargs: Any) -> Any:  # fmt: skip
+    """``func(*args, **kwargs)`` in a worker thread while the main thread waits, so that a
+    Ctrl-C ends the wait within ``poll_s`` even while ``func`` is inside a long call into C
+    (Python runs signal handlers in the main thread, between its own bytecodes: a solver's C
+    call would otherwise hold the interrupt until it returns). The worker is a daemon: an
+    interrupted command exits without it. Called off the main thread, ``func`` runs inline.
+    Exceptions of ``func`` are raised here."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return func(*args, **kwargs)
+    outcome: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            outcome["value"] = func(*args, **kwargs)
+        except BaseException as exc:  # handed to the waiting thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=work, name=f"interruptible {func.__name__}", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(poll_s)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
 
 
 def versions() -> dict[str, str]:

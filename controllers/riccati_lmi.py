@@ -31,6 +31,9 @@ from numpy.typing import NDArray
 from scipy import sparse
 from scipy.interpolate import CubicSpline
 
+from butterfly_mj.errors import UserInputError
+from butterfly_mj.io import run_interruptibly
+
 __all__ = ["LMISolution", "LMIError", "solve_lmi", "solve_lmi_cvxpy", "is_half_periodic"]
 
 Array = NDArray[np.float64]
@@ -123,6 +126,21 @@ def _svec_index(n: int) -> tuple[Array, Array, Array]:
     return np.array(rows), np.array(cols), np.array(scale)
 
 
+#: Peak memory of the LMI's assembly per byte of its dense constraint matrix F: the two einsum
+#: terms, their sum, the negated copy and the sparse copy (measured 5.6 GB at M = 200,
+#: N = 20000 on the designed orbit, where F takes 0.97 GB).
+ASSEMBLY_FACTOR = 5.8
+#: The largest assembly :func:`solve_lmi` starts [bytes].
+LMI_MEMORY_LIMIT = 4 * 2**30
+
+
+def lmi_memory_bytes(k: int, n_lmi: int, n_harmonics: int) -> float:
+    """The estimated peak memory [bytes] of assembling the LMI of a k-state system at
+    ``n_lmi`` sample times with ``n_harmonics`` basis functions."""
+    rows = (k + 1) * (k + 2) // 2  # the svec of each (k + 1) x (k + 1) block
+    return ASSEMBLY_FACTOR * 8.0 * n_lmi * rows * n_harmonics * (k * (k + 1) // 2)
+
+
 def solve_lmi(
     t_samples: Array,
     A: Array,
@@ -162,6 +180,13 @@ def solve_lmi(
         symmetric = is_half_periodic(t_samples, A, B, period)
     ks = np.arange(0, fourier + 1, 2 if symmetric else 1)
     n_lmi = samples // 2 if symmetric else samples
+    need = lmi_memory_bytes(k, n_lmi, 1 + 2 * (ks.size - 1))
+    if need > LMI_MEMORY_LIMIT:  # refused before the assembly, not after minutes of it
+        raise UserInputError(
+            f"--fourier {fourier} --samples {samples}: assembling the convex LMI would take"
+            f" about {need / 2**30:.1f} GiB (limit {LMI_MEMORY_LIMIT / 2**30:.0f} GiB); use"
+            " fewer harmonics or sample times (M = 40, N = 1000 is within 1 % of the reference)"
+        )
     span = period / 2 if symmetric else period
     harmonics, kinds, At, Bt, basis, dbasis = _fourier_samples(
         t_samples, A, B, period, ks, n_lmi, span
@@ -203,7 +228,7 @@ def solve_lmi(
     solver = clarabel.DefaultSolver(
         P, q, sparse.csc_matrix(-F), b, [clarabel.PSDTriangleConeT(m)] * n_lmi, settings
     )
-    sol = solver.solve()
+    sol = run_interruptibly(solver.solve)  # Ctrl-C ends a long solve (see run_interruptibly)
     solver_time = time.perf_counter() - solver_start
     status = str(sol.status)
     if "Solved" not in status:

@@ -75,3 +75,23 @@ def test_an_unreachable_scheduler_is_refused_before_any_output(tmp_path):
     assert done.returncode == 2 and time.monotonic() - start < 30
     assert "cannot reach the Dask scheduler within 10 s" in done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("delay", [2.0, 4.0])
+def test_ctrl_c_ends_a_running_lmi_solve(tmp_path, delay):
+    """stabilize --solver lmi at M = 80 spends about 8 s inside Clarabel (measured: before the
+    solve ran off the main thread, a Ctrl-C at 4 s waited 8 s for it)."""
+    argv = [sys.executable, "-m", "butterfly_mj.cli", "stabilize", "--solver", "lmi",
+            "--fourier", "80", "--no-cache", "--json", str(tmp_path / "s.json")]  # fmt: skip
+    code, seconds, err = interrupted(argv, lambda: True, delay)
+    assert code == 130 and seconds < 2.0, (code, seconds, err)
+    assert "Traceback" not in err and not list(tmp_path.iterdir())
+
+
+def test_an_lmi_too_large_to_assemble_is_refused_with_its_estimate():
+    from butterfly_mj.cli import main
+
+    start = time.monotonic()
+    assert main(["stabilize", "--solver", "lmi", "--fourier", "200", "--samples", "20000",
+                 "--no-cache"]) == 2  # fmt: skip
+    assert time.monotonic() - start < 30  # before the assembly (which took minutes, 5.6 GB)
