@@ -14,6 +14,7 @@ import dataclasses
 import json
 import math
 import os
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -31,6 +32,7 @@ Progress = Callable[[int], None]
 __all__ = [
     "Progress",
     "run_interruptibly",
+    "exit_if_threads_linger",
     "Report",
     "versions",
     "atomic_path",
@@ -52,6 +54,13 @@ def _writable_folder(folder: Path, what: str) -> None:
         raise UserInputError(f"{what}: the folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise UserInputError(f"{what}: the folder {folder} is not writable")
+    try:  # permissions are not the whole story (/proc, a read-only mount): try it
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UserInputError(
+            f"{what}: cannot create files in the folder {folder} ({exc.strerror})"
+        ) from None
 
 
 def check_output_file(path: str | Path, suffixes: tuple[str, ...]) -> Path:
@@ -327,6 +336,22 @@ def run_interruptibly(func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]
+
+
+def exit_if_threads_linger(code: int) -> None:
+    """End the process now with ``code`` when threads other than the main one still run (an
+    interrupted Dask task in a local cluster's thread) or a Dask client was opened (its exit
+    handlers would shut a busy cluster down gracefully, for many seconds). For a command's own
+    process after an interrupt, once its outputs are cleaned up."""
+    import threading
+
+    if "distributed" in sys.modules or any(
+        t.is_alive() and not t.daemon for t in threading.enumerate()
+        if t is not threading.main_thread()
+    ):  # fmt: skip
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 def versions() -> dict[str, str]:

@@ -1,8 +1,7 @@
 """The ``butterfly-mj`` command line: a thin layer from arguments to library calls.
 
 Outputs are published at the end (a failed or interrupted run leaves none). Exit codes: 2 for bad
-input (one line on stderr naming the flag), 1 for a computation without an answer (no stabilising
-gain), 130 and 143 for SIGINT and SIGTERM.
+input (one line naming the flag), 1 for no answer (no stabilising gain), 130/143 SIGINT/SIGTERM.
 """
 
 from __future__ import annotations
@@ -37,22 +36,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _exit_if_threads_linger(code: int) -> None:
-    """End the process now with ``code`` when threads other than the main one still run (an
-    interrupted Dask task in a local cluster's thread, a solver's worker thread) or a Dask
-    client was opened (its exit handlers would shut a busy cluster down gracefully, for many
-    seconds): the outputs are already cleaned up, and the interpreter would wait for them."""
-    import threading
-
-    if "distributed" in sys.modules or any(
-        t.is_alive() and not t.daemon for t in threading.enumerate()
-        if t is not threading.main_thread()
-    ):  # fmt: skip
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code (2 for bad input)."""
     os.environ.setdefault("MPLBACKEND", "Agg")  # headless figures, chosen before matplotlib loads
@@ -61,7 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or bad input (2, message printed)
         return int(exc.code or 0)
     from butterfly_mj import cache
-    from butterfly_mj.io import interrupt_on_signals, received_signal
+    from butterfly_mj.io import exit_if_threads_linger, interrupt_on_signals, received_signal
 
     name = f"butterfly-mj {args.command}"
     try:
@@ -78,8 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         signum = received_signal() or signal.SIGINT
         print(f"{name}: {'terminated' if signum == signal.SIGTERM else 'interrupted'}",
               file=sys.stderr)  # fmt: skip
-        if argv is None:  # the process's own command: do not wait on threads still working
-            _exit_if_threads_linger(128 + signum)
+        if argv is None:  # the process's own command: it does not wait on lingering threads
+            exit_if_threads_linger(128 + signum)
         return 128 + signum
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`)
         sys.stderr.close()

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from butterfly_mj.cli.options import add_outputs, command, deliver
-from butterfly_mj.fields import add_option
+from butterfly_mj.fields import add_option, out_dir
 
 __all__ = ["register"]
 
@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     campaign = group.add_subparsers(dest="campaign_command", required=True, metavar="SUBCOMMAND")
     p = command(campaign, "run", cmd_run, robot=False)  # the spec names the robot
     p.add_argument("spec", metavar="SPEC", help="a spec file or a shipped spec's name")
-    p.add_argument("--out", metavar="DIR", type=Path, help="dataset (renders/campaigns/NAME)")
+    p.add_argument("--out", metavar="DIR", type=out_dir, help="dataset (renders/campaigns/NAME)")
     p.add_argument("--engine", choices=("local", "dask"), default="local", help="where chunks run")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: a local one)")
     p.add_argument("--model", choices=("mujoco", "analytic"), default="mujoco",

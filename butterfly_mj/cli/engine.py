@@ -10,7 +10,7 @@ from pathlib import Path
 from butterfly_mj.cli import options
 from butterfly_mj.cli.analytic import add_control, synthesize_from
 from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
-from butterfly_mj.fields import add_option, add_options, from_args, out_file, size
+from butterfly_mj.fields import add_option, add_options, from_args, out_dir, out_file, size
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.planning.presets import EPISODE_Q_DIAG
 
@@ -240,7 +240,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = command(sub, "mjcf", cmd_mjcf)
     help = "output folder (default: the source's models/butterfly_robot)"
-    p.add_argument("--out", metavar="DIR", type=Path, help=help)
+    p.add_argument("--out", metavar="DIR", type=out_dir, help=help)
     add_option(p, "--torque-limit", None, "motor torque limit [N m]", lo=0, hi=10, open_lo=True)
     p.add_argument("--force", action="store_true", help="replace a folder that is not a model")
     add_outputs(p, plot=False)
@@ -284,7 +284,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     options.add_timestep(p)
     add_outputs(p, plot=False)
     p = command(sub, "demo", cmd_demo)
-    p.add_argument("--out", metavar="DIR", type=Path, default=Path("renders"),
+    p.add_argument("--out", metavar="DIR", type=out_dir, default=Path("renders"),
                    help="output folder, made if missing (default renders)")  # fmt: skip
     options.add_timestep(p)
     add_outputs(p, plot=False)
