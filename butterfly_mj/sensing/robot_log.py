@@ -252,6 +252,32 @@ def read_logs(
     return [_clean(path, cols, delay, info, smoothing) for cols, info in runs]
 
 
+#: Plausible units of a log: the encoder's median sample interval [s], and the fastest typical
+#: angle rate [rad/s] (the 90th percentile of |d theta / dt| and of |d phi / dt| between camera
+#: samples; the robot's orbits stay below 3 rad/s, a ball rocking on held plates below 5).
+SAMPLE_INTERVAL_S = (1e-5, 0.5)
+RATE_LIMIT_RAD_S = 30.0
+
+
+def _check_units(path: Path, t: Array, theta: Array, camera_t: Array, phi: Array) -> None:
+    """Refuse a log whose numbers are not seconds and radians, naming the column."""
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    if not SAMPLE_INTERVAL_S[0] <= dt <= SAMPLE_INTERVAL_S[1]:
+        raise UserInputError(
+            f"log {path}: t: the median sample interval is {dt:g}, expected seconds between"
+            f" {SAMPLE_INTERVAL_S[0]:g} and {SAMPLE_INTERVAL_S[1]:g} (a log in milliseconds?)"
+        )
+    for name, times, angle in (("theta", t, theta), ("phi", camera_t, phi)):
+        if angle.size < 3:
+            continue
+        rate = float(np.percentile(np.abs(np.diff(angle)) / np.diff(times), 90))
+        if rate > RATE_LIMIT_RAD_S:
+            raise UserInputError(
+                f"log {path}: {name}: turns at {rate:.0f} per second (90th percentile), expected"
+                f" radians, below {RATE_LIMIT_RAD_S:g} rad/s (a log in degrees?)"
+            )
+
+
 def _clean(path: Path, cols: dict[str, Array], delay: float, info: dict, smoothing) -> RobotLog:
     """The cleaned, smoothed log of one run's columns (see the module docstring)."""
     bad = [n for n, v in cols.items() if not np.all(np.isfinite(v))]
@@ -278,6 +304,7 @@ def _clean(path: Path, cols: dict[str, Array], delay: float, info: dict, smoothi
         phi = theta_cam + np.arctan2(cols["x"][fresh], cols["y"][fresh])
     else:
         phi = cols["phi"][fresh]
+    _check_units(path, cols["t"], cols["theta"], camera_t, phi)
     return RobotLog(
         t=cols["t"], theta=cols["theta"], camera_t=camera_t, phi=np.unwrap(phi),
         torque=cols.get("torque"), source=str(path), capture=info, **smoothing,

@@ -313,4 +313,25 @@ def fit_report(base: RobotParams, logs: Sequence[RobotLog], free: Sequence[str] 
     def write(outputs, stem) -> None:
         outputs.stage(stem.with_suffix(".toml"), lambda tmp: tmp.write_text(fitted.to_toml(note)))
 
-    return Report(f"fit {', '.join(free)}", summary, {}, write)
+    return Report(f"fit {', '.join(free)}", summary, {"fit_error.png": lambda: plot_fit(summary)},
+                  write)  # fmt: skip
+
+
+def plot_fit(summary: dict[str, Any]):
+    """The median phi error at the horizon before and after the fit: the training windows and
+    each held-out log (``fit --plot DIR`` writes it as ``fit_error.png``)."""
+    from matplotlib.figure import Figure
+
+    rows = [("training windows", summary["train_median_rad"])]
+    rows += [(f"held out: {h['name']}", h) for h in summary["holdout"]]
+    fig = Figure(figsize=(6.4, 0.6 + 0.5 * len(rows)), layout="constrained")
+    ax = fig.add_subplot()
+    y = np.arange(len(rows))
+    for shift, key, label in ((-0.2, "before", "start"), (0.2, "after", "fitted")):
+        ax.barh(y + shift, [r[key] * 1e3 for _, r in rows], height=0.4, label=label)
+    ax.set(yticks=y, yticklabels=[name for name, _ in rows],
+           xlabel=f"median |phi error| at {summary['horizon_s']:g} s [mrad]",
+           title=f"fit of {', '.join(summary['fitted'])}")  # fmt: skip
+    ax.invert_yaxis()
+    ax.legend(fontsize=8)
+    return fig

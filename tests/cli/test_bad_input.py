@@ -160,6 +160,8 @@ FILE_INPUTS = [
             ("log not csv", ["broken.toml"], "no 't' column"),
             ("log empty", ["empty.csv"], "empty"),
             ("log unknown column", ["unknown.csv"], "unknown columns"),
+            ("log phi in degrees", ["degrees.csv"], "phi: turns at 57 per second"),
+            ("log t in milliseconds", ["ms.csv"], "t: the median sample interval is 10,"),
             ("log not ntnu", ["--format", "ntnu", "good.csv"], "--format csv"),
             ("format unknown", ["--format", "xlsx", "good.csv"], "--format"),
             ("horizon zero", ["--horizon", "0", "good.csv"], "--horizon"),
@@ -221,6 +223,10 @@ def workdir(tmp_path, monkeypatch):
     t = [0.01 * i for i in range(300)]  # 3 s of a rolling ball: enough rows for fit
     rows = [f"{x:.3f},{0.1 * math.sin(x):.6f},{0.2 + x:.6f}" for x in t]
     (tmp_path / "good.csv").write_text("t,theta,phi\n" + "\n".join(rows) + "\n")
+    degrees = [f"{x:.3f},{0.1 * math.sin(x):.6f},{math.degrees(0.2 + x):.6f}" for x in t]
+    (tmp_path / "degrees.csv").write_text("t,theta,phi\n" + "\n".join(degrees) + "\n")
+    ms = [f"{1000 * x:.3f},{0.1 * math.sin(x):.6f},{0.2 + x:.6f}" for x in t]
+    (tmp_path / "ms.csv").write_text("t,theta,phi\n" + "\n".join(ms) + "\n")
     (tmp_path / "column.toml").write_text(
         '[campaign]\nname = "c"\n[[axes]]\nkind = "grid"\n"scale.mass" = [1.0]\n'
     )

@@ -160,7 +160,9 @@ def test_fit_on_the_command_line_recovers_the_dissipation_of_a_fixed_plate_log(t
     write_csv(path, {"t": run["t"][:n], "theta": run["state"][:, 0], "phi": run["state"][:, 1]})
     out, stem = tmp_path / "fit.json", tmp_path / "fitted"
     argv = ["fit", str(path), "--robot", "ntnu", "--free", "damping,rolling"]
-    assert main([*argv, "--json", str(out), "--log", str(stem)]) == 0
+    figures = tmp_path / "figures"
+    assert main([*argv, "--json", str(out), "--log", str(stem), "--plot", str(figures)]) == 0
+    assert [p.name for p in figures.iterdir()] == ["fit_error.png"]  # --plot acts
     data = json.loads(out.read_text())
     assert data["fitted"]["ball_damping"] == pytest.approx(2e-7, rel=0.02)
     assert data["fitted"]["rolling_resistance"] == pytest.approx(5e-5, rel=0.02)
