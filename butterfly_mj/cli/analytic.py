@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from butterfly_mj.cli import options
 from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, orbit_spec, params_from
 from butterfly_mj.fields import add_option, add_options, from_args
 
@@ -64,16 +65,14 @@ def cmd_design(args: argparse.Namespace) -> int:
     subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
     and a speed floor (about 10 s). --robust: the preset must meet them planned on every
     corner of a parameter box (--box), the slowest such orbit wins."""
-    from tqdm import tqdm
-
     from butterfly_mj.planning.design import DesignSettings, grid_size, parse_box
     from butterfly_mj.planning.report import design_report
 
     box = parse_box(args.box)  # checked even without --robust: a typo is refused before the search
     settings = from_args(DesignSettings, args, robust_box=box if args.robust else (),
                          families=args.families)  # fmt: skip
-    with tqdm(total=grid_size(settings), desc="design", disable=args.no_progress) as bar:
-        report = design_report(params_from(args), settings, top=args.top, progress=bar.update,
+    with options.bar(args, grid_size(settings), "design", unit="orbit") as progress:
+        report = design_report(params_from(args), settings, top=args.top, progress=progress.update,
                                refine=not args.no_refine)  # fmt: skip
     return deliver(args, report, quiet=True)
 
@@ -100,9 +99,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     params = params_from(args)
     orbit, result = synthesize_from(args, params)
     vhc, kw = orbit_spec(args).describe(), dict(duration=args.duration, tol=args.tol)
-    return deliver(
-        args, simulate_report(params, orbit, result.controller, vhc, start=args.start, **kw)
-    )
+    periods = args.duration / (result.controller.hold_period or args.duration)  # digital loops
+    with options.bar(args, periods, "simulate", unit="period") as progress:
+        report = simulate_report(params, orbit, result.controller, vhc, start=args.start,
+                                 progress=progress.update, **kw)  # fmt: skip
+    return deliver(args, report)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -127,7 +128,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robust", action="store_true", help="feasible over the whole --box")
     add_option(p, "--box", "m=0.1,R_b=0.1,rim_delta2=0.1", "NAME=FRACTION,... (--robust)", kind=str)
     p.add_argument("--no-refine", action="store_true", help="skip the Nelder-Mead refinement")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, plot=False)
     for name, func in (("stabilize", cmd_stabilize), ("simulate", cmd_simulate)):
         p = command(sub, name, func)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from butterfly_mj.cli.engine import _bar, _engine_options, _setup
-from butterfly_mj.cli.options import add_outputs, command, deliver
+from butterfly_mj.cli.engine import _engine_options, _setup
+from butterfly_mj.cli.options import add_outputs, bar, command, deliver
 from butterfly_mj.fields import add_option, size
 
 __all__ = ["register"]
@@ -37,9 +37,9 @@ def cmd_budget(args: argparse.Namespace) -> int:
     from controllers.sensitivity import bias_sensitivity
 
     params, config, orbit, ctrl = _setup(args)
-    with _bar(args, 1, "budget", unit="run") as bar:
+    with bar(args, 1, "budget", unit="run") as progress:
         report = budget_report(params, orbit, ctrl, config, rendered=args.rendered,
-                               workers=args.workers, bar=bar)  # fmt: skip
+                               workers=args.workers, bar=progress)  # fmt: skip
     report.summary["bias_per_mrad_linear"] = bias_sensitivity(orbit, ctrl)["per_mrad"]
     return deliver(args, report)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from butterfly_mj.cli.options import add_outputs, command, deliver
+from butterfly_mj.cli.options import add_outputs, bar, command, deliver
 from butterfly_mj.fields import add_option, out_dir
 
 __all__ = ["register"]
@@ -19,8 +19,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     torque limit, delay and resolution, and blows to the ball and the plates. The chunks run on
     local processes (--workers) or a Dask scheduler; each finished chunk is a Parquet file in
     --out, and --resume skips those already there."""
-    from tqdm import tqdm
-
     from butterfly_mj.io import Report
     from butterfly_mj.runs.campaign import load_spec
     from butterfly_mj.runs.campaign_run import run_campaign
@@ -30,16 +28,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     settings = ControlSettings(**spec.control_settings())
     controller = stabilize(spec.orbit(), settings, cache=True).controller
     out = args.out or Path("renders") / "campaigns" / spec.name
-    with tqdm(total=spec.size, desc=spec.name, unit="ep", disable=args.no_progress) as bar:
+    with bar(args, spec.size, spec.name, unit="ep") as progress:
         counts: dict[str, int] = {}
 
         def count(columns) -> None:
             for verdict in columns["verdict"].tolist():
                 counts[verdict] = counts.get(verdict, 0) + 1
-            bar.set_postfix(counts, refresh=False)
+            progress.set_postfix(counts, refresh=False)
 
         kw = dict(engine=args.engine, workers=args.workers, scheduler=args.scheduler)
-        kw.update(model=args.model, resume=args.resume, progress=bar.update, on_chunk=count)
+        kw.update(model=args.model, resume=args.resume, progress=progress.update, on_chunk=count)
         summary = run_campaign(spec, controller, out, **kw)
     return deliver(args, Report(f"campaign run {spec.name}", {**summary, "out": str(out)}))
 
@@ -74,7 +72,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="MuJoCo, or the analytic loop with unilateral contact")  # fmt: skip
     add_option(p, "--workers", None, "local processes (default: the CPUs)", lo=1, hi=512, kind=int)
     p.add_argument("--resume", action="store_true", help="skip the chunks already in --out")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, plot=False)
     p = command(campaign, "report", cmd_report, robot=False)
     p.add_argument("dir", metavar="DIR", type=Path, help="a campaign's dataset folder")

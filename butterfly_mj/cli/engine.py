@@ -9,7 +9,7 @@ from pathlib import Path
 
 from butterfly_mj.cli import options
 from butterfly_mj.cli.analytic import add_control, synthesize_from
-from butterfly_mj.cli.options import add_outputs, add_vhc, command, deliver, params_from
+from butterfly_mj.cli.options import add_outputs, add_vhc, bar, command, deliver, params_from
 from butterfly_mj.fields import add_option, add_options, from_args, out_dir, out_file, size
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.planning.presets import EPISODE_Q_DIAG
@@ -45,18 +45,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     driven along its theta(t), locked plates from phi0 = 0.55."""
     from butterfly_mj.model.robots import ROBOT_ORBITS
     from butterfly_mj.planning.presets import OrbitSpec
-    from butterfly_mj.studies.validate_mujoco import validate_report
+    from butterfly_mj.studies.validate_mujoco import scenario_count, validate_report
     from controllers import EPISODE_Q, stabilize
 
     params = params_from(args)
     slow_name, fast_name = ROBOT_ORBITS[args.robot]
     fast_spec = from_args(OrbitSpec, args, vhc=args.vhc or fast_name)
-    fast = None
     orbit = fast_spec.plan(params)  # the closed-loop and driven orbit, and the auto step's
-    if not args.no_fast:  # the fast regime under its sampled-data gains
-        fast = (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
-    report = validate_report(params, OrbitSpec(slow_name).plan(params), fast=fast,
-                             timestep=options.timestep_for(args, orbit))  # fmt: skip
+    fast = None if args.no_fast else (orbit, stabilize(orbit, Q=EPISODE_Q).controller)
+    with bar(args, scenario_count(fast is not None), "validate", unit="scenario") as progress:
+        report = validate_report(params, OrbitSpec(slow_name).plan(params), fast=fast,
+                                 timestep=options.timestep_for(args, orbit),
+                                 progress=progress.update)  # fmt: skip
     report.summary["fast_orbit"] = fast_spec.vhc
     return deliver(args, report)
 
@@ -67,7 +67,6 @@ def add_episode(p: argparse.ArgumentParser, *names: str, **defaults) -> None:
     g = p.add_argument_group("episode")
     fields = names or ("duration", "control_rate", "slip_threshold", "log_every", "seed")
     add_options(g, EpisodeConfig, fields, **defaults)
-    g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def _setup(args: argparse.Namespace):
@@ -78,12 +77,6 @@ def _setup(args: argparse.Namespace):
     config = from_args(EpisodeConfig, args)
     orbit, result = synthesize_from(args, params)
     return params, config, orbit, result.controller
-
-
-def _bar(args: argparse.Namespace, total: float, desc: str, unit: str = "step"):
-    from tqdm import tqdm
-
-    return tqdm(total=int(total), desc=desc, unit=unit, unit_scale=True, disable=args.no_progress)
 
 
 def cmd_episode(args: argparse.Namespace) -> int:
@@ -104,10 +97,10 @@ def cmd_episode(args: argparse.Namespace) -> int:
     with Outputs() as out:
         if args.video:
             video = from_args(VideoSettings, args, path=out.reserve(args.video))
-        with _bar(args, config.duration * config.control_rate, "episode") as bar:
+        with bar(args, config.duration * config.control_rate, "episode") as progress:
             report = episode_report(
                 params, orbit, ctrl, config, start=args.start, sensor=sensor, camera=camera,
-                video=video if args.video else None, progress=bar.update,
+                video=video if args.video else None, progress=progress.update,
                 metadata={"gains_source": ctrl.source}, timestep=options.timestep_for(args, orbit),
             )  # fmt: skip
         report.summary.update({"video": str(args.video)} if args.video else {})
@@ -142,9 +135,9 @@ def cmd_roa(args: argparse.Namespace) -> int:
     params, config, orbit, ctrl = _setup(args)
     model = load_model(params, timestep=options.timestep_for(args, orbit))
     steps = 5 * args.points**3 * config.duration / model.opt.timestep
-    with _bar(args, steps, "roa", unit="ep-step") as bar:
+    with bar(args, steps, "roa", unit="ep-step") as progress:
         report = roa_report(params, model, ctrl, orbit, points=args.points, config=config,
-                            progress=bar.update, workers=args.workers)  # fmt: skip
+                            progress=progress.update, workers=args.workers)  # fmt: skip
     return deliver(args, report)
 
 
@@ -196,10 +189,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     From each window's camera (phi, phi'), predict phi over --horizon under the measured theta(t)
     (analytic ball equation, or MuJoCo's hinge driven along it); error against the camera."""
-    from butterfly_mj.studies.replay import ReplaySettings, replay_report
+    from butterfly_mj.studies.replay import ReplaySettings, replay_report, window_count
 
-    kw = dict(horizon=args.horizon, **vars(from_args(ReplaySettings, args)))
-    report = replay_report(params_from(args), _logs(args), **kw)
+    kw, logs = dict(horizon=args.horizon, **vars(from_args(ReplaySettings, args))), _logs(args)
+    with bar(args, window_count(logs, args.horizon, args.stride), "replay", "window") as done:
+        report = replay_report(params_from(args), logs, progress=done.update, **kw)
     return deliver(args, report)
 
 
@@ -211,8 +205,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
     from butterfly_mj.studies.fit import FitSettings, fit_report
 
     kw = dict(horizon=args.horizon, **from_args(FitSettings, args).options())
-    with _bar(args, 60, "fit", unit="eval") as bar:  # least_squares' evaluation budget
-        report = fit_report(params_from(args), _logs(args), progress=bar.update, **kw)
+    with bar(args, 60, "fit", unit="eval") as progress:  # least_squares' evaluation budget
+        report = fit_report(params_from(args), _logs(args), progress=progress.update, **kw)
     return deliver(args, report)
 
 
@@ -294,7 +288,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         add_options(p, LogReading)
         add_option(p, "--horizon", 0.5, "prediction horizon [s]", lo=0, hi=10, open_lo=True)
     add_options(p, FitSettings)
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_outputs(p, log="write the fitted parameters: STEM.toml")
     p = sub.choices["replay"]
     add_options(p, ReplaySettings)

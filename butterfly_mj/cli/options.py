@@ -34,8 +34,17 @@ def command(
     g = p.add_argument_group("set-up cache (geometry tables, orbits, gains, model folders)")
     g.add_argument("--cache", metavar="DIR", help="cache folder (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="compute everything afresh")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=func)
     return p
+
+
+def bar(args: argparse.Namespace, total: float, desc: str, unit: str = "step"):
+    """The command's progress bar on stderr: off with --no-progress, and when not a terminal."""
+    from tqdm import tqdm
+
+    off = True if args.no_progress else None  # None: tqdm's own test for a terminal
+    return tqdm(total=int(total), desc=desc, unit=unit, unit_scale=True, disable=off)
 
 
 def params_from(args: argparse.Namespace):

@@ -75,9 +75,10 @@ def simulate_sampled(
     unilateral: bool = True,
     torque_limit: float | None = None,
     integrator: str = "rk4",
+    progress: Callable[[int], None] | None = None,
 ) -> SampledRun:
     """Integrate the sampled-data closed loop from the states ``x0`` (n, 4); see the module
-    docstring."""
+    docstring. ``progress`` is called with the control periods done, every 1000."""
     x = np.atleast_2d(np.asarray(x0, dtype=float)).copy()
     if x.shape[1] != 4 or not np.all(np.isfinite(x)):
         raise UserInputError("x0: expected finite states of shape (n, 4)")
@@ -115,6 +116,8 @@ def simulate_sampled(
             live, xs, u = live[~off], xs[~off], u[~off]
         if i == k or not live.size:
             break
+        if progress is not None and i % 1000 == 999:
+            progress(1000)
         for _ in range(substeps):
             if integrator == "euler":  # semi-implicit Euler, MuJoCo's scheme: v first, then q
                 v_new = xs[:, 2:] + h * model.accelerations(xs, u)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
 from butterfly_mj.model.params import RobotParams
@@ -55,10 +55,10 @@ def _continuous(params, controller, x0, duration, sample_rate) -> ClosedLoopRun:
     return ClosedLoopRun(run.t, run.states, run.torque, run.forces[:, 0], run.lifted_off)
 
 
-def _sampled(params, controller, x0, duration) -> ClosedLoopRun:
+def _sampled(params, controller, x0, duration, progress=None) -> ClosedLoopRun:
     run = simulate_sampled(
         GeneralizedModel(params), controller, [x0], duration,
-        control_period=controller.hold_period, unilateral=True,
+        control_period=controller.hold_period, unilateral=True, progress=progress,
     )  # fmt: skip
     n = int(np.sum(np.isfinite(run.torque[0])))
     return ClosedLoopRun(
@@ -75,6 +75,7 @@ def simulate_closed_loop(
     duration: float = 10.0,
     tol: float = 1e-3,
     sample_rate: float = 200.0,
+    progress: Progress | None = None,
 ) -> tuple[dict[str, Any], ClosedLoopRun, Array]:
     """Run the analytic closed loop; returns the summary, the run and x_perp (n, 3).
 
@@ -83,6 +84,7 @@ def simulate_closed_loop(
     the torque acts continuously on the constrained model. Either way the contact is judged
     unilateral: the run ends with ``lost_contact`` where the normal-force multiplier F_n falls
     below zero (the real ball leaves the rim there), and then it has not converged.
+    ``progress`` gets the control periods done (digital loops).
     """
     if not (np.isfinite(duration) and duration > 0):
         raise UserInputError(f"--duration: must be positive, got {duration}")
@@ -91,7 +93,7 @@ def simulate_closed_loop(
     x0 = start_state(orbit, start)
     controller = as_controller(controller)
     if controller.hold_period:
-        run = _sampled(params, controller, x0, duration)
+        run = _sampled(params, controller, x0, duration, progress)
     else:
         run = _continuous(params, controller, x0, duration, sample_rate)
     x_perp = controller.transverse(run.states)

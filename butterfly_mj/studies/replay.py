@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import setting
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.mujoco.settings import ContactSettings
@@ -69,6 +69,11 @@ class Windows:
 def camera_phi(log: RobotLog, t: ArrayLike) -> Array:
     """The camera's phi at times ``t`` [rad]: its samples, interpolated linearly."""
     return np.interp(t, log.camera_t, log.phi)
+
+
+def window_count(logs: Sequence[RobotLog], horizon: float, stride: float = STRIDE_S) -> int:
+    """The windows :func:`replay` predicts over ``logs`` (its progress total)."""
+    return sum(windows(log, horizon, stride).t0.size for log in logs)
 
 
 def windows(log: RobotLog, horizon: float, stride: float = STRIDE_S) -> Windows:
@@ -162,7 +167,8 @@ def predict_pooled(
 
 
 def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Array, *,
-                    start: tuple[Array, Array]) -> Array:  # fmt: skip
+                    start: tuple[Array, Array], progress: Progress | None = None,
+                    ) -> Array:  # fmt: skip
     from butterfly_mj.mujoco.drive import run_driven
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
 
@@ -172,6 +178,8 @@ def _predict_mujoco(params: RobotParams, log: RobotLog, starts: Array, taus: Arr
     for i, t0 in enumerate(starts):
         run = run_driven(sim, log.plate_motion, [0.0, phi0[i], 0.0, dphi0[i]], taus[-1], t0=t0)
         out[i] = np.interp(t0 + taus, run["t"], run["state"][:, 1])
+        if progress is not None:
+            progress(1)
     return out
 
 
@@ -182,6 +190,7 @@ def replay(
     horizon: float = 0.5,
     engine: str = "analytic",
     stride: float = STRIDE_S,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Replay one log, or several pooled (see the module docstring).
 
@@ -194,6 +203,8 @@ def replay(
     engine : {"analytic", "mujoco"}
     stride : float
         Time between window starts [s] (the literature's 0.1 s).
+    progress : callable, optional
+        Called with the windows predicted (:func:`window_count` in all; MuJoCo: one by one).
 
     Returns
     -------
@@ -220,7 +231,10 @@ def replay(
     for one in logs:
         w = windows(one, horizon, stride)
         starts = w.t0
-        predicted = predict(params, one, starts, taus, start=(w.phi0, w.dphi0))
+        extra = {"progress": progress} if engine == "mujoco" else {}  # a window each
+        predicted = predict(params, one, starts, taus, start=(w.phi0, w.dphi0), **extra)
+        if progress is not None and engine != "mujoco":  # the analytic log at once
+            progress(starts.size)
         measured = camera_phi(one, starts[:, None] + taus)
         base = np.abs(w.phi0[:, None] + w.dphi0[:, None] * taus - measured)
         parts.append((one, starts, predicted, measured, np.abs(predicted - measured), base))

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.analytic_sim import simulate_generalized, simulate_prescribed
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 from butterfly_mj.model.params import RobotParams
@@ -350,19 +350,27 @@ def validate(
     *,
     fast: tuple[PeriodicOrbit, Any] | None = None,
     timestep: float | None = None,
+    progress: Progress | None = None,
 ) -> tuple[dict[str, Any], dict]:
     """All scenarios at ``timestep`` [s] (None: the model's own, 0.25 ms); returns the JSON
     summary and the rolling run (for plots). ``fast`` is a fast orbit (surov2015) with its
-    controller, for the closed loop at speed."""
+    controller, for the closed loop at speed. ``progress`` is called with 1 after each of the
+    :func:`scenario_count` scenarios."""
     orbit = orbit or default_orbit(params)
     dt = {"timestep": timestep}
     settings = ContactSettings() if timestep is None else ContactSettings.for_timestep(timestep)
-    static = static_rest(params, **dt)
-    rolling, rec = free_rolling(params, **dt)
-    rolling_fast, _ = free_rolling(params, phi0=0.55, **dt)
-    glued = glued_pendulum(params, **dt)
-    driven = driven_plates(params, orbit, **dt)
-    rate = step_rate(params, **dt)
+    done = progress or (lambda n: None)
+
+    def scenario(result):
+        done(1)
+        return result
+
+    static = scenario(static_rest(params, **dt))
+    rolling, rec = scenario(free_rolling(params, **dt))
+    rolling_fast, _ = scenario(free_rolling(params, phi0=0.55, **dt))
+    glued = scenario(glued_pendulum(params, **dt))
+    driven = scenario(driven_plates(params, orbit, **dt))
+    rate = scenario(step_rate(params, **dt))
     parts = [static, rolling, rolling_fast, glued, driven]
     details = {"static": static, "rolling": rolling, "rolling_0.55": rolling_fast,
                "glued": glued, "driven": driven}  # fmt: skip
@@ -387,8 +395,8 @@ def validate(
     }
     if fast is not None:
         fast_orbit, fast_controller = fast
-        closed = fast_closed_loop(params, fast_orbit, fast_controller, **dt)
-        drive = driven_fast(params, fast_orbit, **dt)
+        closed = scenario(fast_closed_loop(params, fast_orbit, fast_controller, **dt))
+        drive = scenario(driven_fast(params, fast_orbit, **dt))
         parts += [closed, drive]
         details.update(fast_closed_loop=closed, driven_fast=drive)
         summary.update(
@@ -441,16 +449,22 @@ def plot_rolling(rec: dict, mg: float):
     return fig
 
 
+def scenario_count(fast: bool) -> int:
+    """The scenarios :func:`validate` runs (its progress total)."""
+    return 8 if fast else 6
+
+
 def validate_report(
     params: RobotParams,
     orbit: PeriodicOrbit | None = None,
     *,
     fast: tuple | None = None,
     timestep: float | None = None,
+    progress: Progress | None = None,
 ) -> Report:
-    """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``, ``timestep``: see
-    :func:`validate`)."""
-    summary, rec = validate(params, orbit, fast=fast, timestep=timestep)
+    """The ``butterfly-mj validate-mujoco`` report (``orbit``, ``fast``, ``timestep``,
+    ``progress``: see :func:`validate`)."""
+    summary, rec = validate(params, orbit, fast=fast, timestep=timestep, progress=progress)
     values = bar_values(summary)
     summary["bars"] = {name: {"value": values[name], "bar": BARS[name], "ok": ok}
                        for name, ok in check_bars(values).items()}  # fmt: skip
