@@ -39,7 +39,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         kw = dict(engine=args.engine, workers=args.workers, scheduler=args.scheduler)
         kw.update(model=args.model, resume=args.resume, progress=progress.update, on_chunk=count)
         summary = run_campaign(spec, controller, out, **kw)
-    return deliver(args, Report(f"campaign run {spec.name}", {**summary, "out": str(out)}))
+    summary.update(out=str(out), verdicts_this_run=dict(sorted(counts.items())))
+    return deliver(args, Report(f"campaign run {spec.name}", summary))
 
 
 def cmd_report(args: argparse.Namespace) -> int:
