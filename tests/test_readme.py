@@ -32,6 +32,10 @@ OUTCOMES = {
 CHECKED_ELSEWHERE = {
     "validate-mujoco --json renders/vm.json": "studies/test_validate_mujoco.py",
     "episode --sensor camera --start rest --duration 60": "studies/test_camera_loop.py",
+    "camera calibrate --json renders/cal.json": "studies/test_camera_loop.py",
+    "camera budget --rendered --json renders/budget.json --plot renders/budget": (
+        "studies/test_camera_loop.py"
+    ),
 }
 
 

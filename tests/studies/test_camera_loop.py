@@ -45,9 +45,9 @@ def test_an_uncompensated_latency_costs_more_than_a_compensated_one(params, desi
 
 @pytest.mark.slow
 def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_command):
-    """640 x 480, 60 Hz, 8 ms, run as the README writes it: the camera issue's bars. Measured
-    with the max-margin detector (0.37 mrad per frame): 0.051, and 0.052-0.059 with 0.5 ms of
-    exposure jitter under three seeds (0.08-0.14 with the least-squares one, 0.58 mrad)."""
+    """640 x 480, 60 Hz, 8 ms, run as the README writes it: the camera issue's bars, and the
+    band RESULTS.md states on the installed MuJoCo (0.03-0.06; measured 0.039 on 4.2, 0.051 on
+    4.0.1, 0.043 on 4.1 by an audit)."""
     out = tmp_path / "camera.json"
     argv = readme_command("episode --sensor camera ")
     assert argv[argv.index("--duration") + 1] == "60"
@@ -55,7 +55,7 @@ def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_comma
     s = json.loads(out.read_text())
     assert (s["camera_rate_hz"], s["latency_s"], s["camera"]["image"]) == (60, 0.008, [640, 480])
     assert s["terminated_reason"] is None and not s["lost_contact"]
-    assert s["transverse_norm_last_period"] <= 0.10
+    assert 0.03 <= s["transverse_norm_last_period"] <= 0.06  # the stated band
     assert s["detection_rms_rad"] <= 1e-3 and abs(s["detection_bias_rad"]) <= 0.2e-3
     assert s["cpu_s_per_sim_s"] > 0
 
@@ -69,3 +69,28 @@ def test_a_finer_faster_camera_holds_it_tighter(params, designed, controller):
              camera=CameraModel(rate_hz=180))  # fmt: skip
     assert s["terminated_reason"] is None and not s["lost_contact"]
     assert s["transverse_norm_last_period"] <= 0.05
+
+
+@pytest.mark.slow
+def test_the_detector_is_as_results_states_on_the_installed_mujoco(tmp_path, readme_command):
+    """`camera calibrate` as written: 0.37 mrad rms and a bias below 0.02 mrad (measured 0.373 and
+    0.014 on MuJoCo 4.2)."""
+    out = tmp_path / "cal.json"
+    argv = readme_command("camera calibrate")
+    assert main([*argv[: argv.index("--json")], "--no-progress", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert round(s["detection_rms_rad"] * 1e3, 2) == 0.37
+    assert abs(s["detection_bias_rad"]) < 0.02e-3
+
+
+@pytest.mark.slow
+def test_the_rendered_budget_is_as_results_states_on_the_installed_mujoco(tmp_path, readme_command):
+    """`camera budget --rendered` as written: each rendered run's transverse norm is 0.5-1.0
+    of the camera model's with the calibrated noise (measured 0.73, 0.72, 0.64 on MuJoCo 4.2)."""
+    out = tmp_path / "budget.json"
+    argv = readme_command("camera budget --rendered")
+    cut = argv.index("--json")
+    assert main([*argv[:cut], "--no-progress", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rendered_vs_model"]
+    assert [r["rate_hz"] for r in rows] == [30.0, 60.0, 120.0]
+    assert all(0.5 <= r["ratio"] <= 1.0 for r in rows), [r["ratio"] for r in rows]
