@@ -74,7 +74,8 @@ def is_settable(name: str) -> bool:
 
 def known_names() -> str:
     """The settable names, for messages and help texts."""
-    return ", ".join(SETTABLE_NAMES) + ", rim_cosK, rim_sinK"
+    terms = "rim_cosK and rim_sinK for K = 1, 2, 3, ... (e.g. rim_cos2)"
+    return ", ".join(SETTABLE_NAMES) + " and " + terms
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,8 +170,9 @@ class RobotParams:
         # where a concave part of the rim is curved more tightly than 1/R.
         if np.min(1.0 + R * curvature) <= 0.0:
             worst = float(v[np.argmin(curvature)])
+            named = "effective_radius" if self.effective_radius_override else "rim (or R_b, d)"
             raise ParameterError(
-                "effective_radius: the ball-centre curve (rim offset by the rolling radius"
+                f"{named}: the ball-centre curve (rim offset by the rolling radius"
                 f" {R!r} m) self-intersects: the rim's concave radius of curvature"
                 f" {-1.0 / np.min(curvature):.6g} m at v = {worst:.4f} rad is smaller than"
                 " the rolling radius"

@@ -217,6 +217,15 @@ class OrbitSpec:
         for name, (own, _) in ROBOT_ORBITS.items():
             if robot_params(name) == params and self.vhc != own:
                 return f" (the {name} robot's own orbit is --vhc {own})"
+        # Else name what was changed: the parameters off the nearest preset robot.
+        changed = min(
+            ([(k, v, getattr(robot_params(n), k)) for k, v in vars(params).items()
+              if k != "rim" and v != getattr(robot_params(n), k)] for n in ROBOT_ORBITS),
+            key=len,
+        )  # fmt: skip
+        if changed and len(changed) <= 3:
+            told = ", ".join(f"{k} = {v} (preset {p})" for k, v, p in changed)
+            return f" (parameters off the preset robot: {told})"
         return ""
 
 

@@ -119,6 +119,8 @@ ONE_COMMAND = [
     ("design", "fn-min negative", ["--fn-min", "-1"], "--fn-min"),
     ("design", "top zero", ["--top", "0"], "--top"),
     ("plan", "friction bound", ["--friction-max", "-1"], "--friction-max"),
+    ("plan", "a parameter that breaks condition 3.7", ["--param", "m=3"], "m = 3.0 (preset"),
+    ("plan", "a rim term too curved", ["--param", "rim_cos65=0.001"], "rim (or R_b, d)"),
     ("mjcf", "out is a file", ["--out", "a_file"], "--out"),
     ("demo", "out is a file", ["--out", "a_file"], "--out"),
     ("episode", "json under /proc", ["--json", "/proc/summary.json"], "--json"),
