@@ -125,7 +125,11 @@ class EpisodeVideo:
         cv2.line(base, (0, zero), (w - 1, zero), (180, 180, 180), 1)
         if phi is not None and phidot is not None:
             pts = np.array([to_px(p, v) for p, v in zip(phi, phidot, strict=True)], np.int32)
-            cv2.polylines(base, [pts], False, (150, 150, 150), 1, cv2.LINE_AA)
+            # one polyline per lap of the inset: cut where phi wraps (x jumps across the inset),
+            # so no line runs back across it
+            cuts = np.flatnonzero(np.abs(np.diff(pts[:, 0])) > w // 2) + 1
+            pieces = [piece for piece in np.split(pts, cuts) if len(piece) > 1]
+            cv2.polylines(base, pieces, False, (150, 150, 150), 1, cv2.LINE_AA)
         cv2.putText(
             base,
             "phi' vs phi",
@@ -159,8 +163,9 @@ class EpisodeVideo:
         base, to_px = self._inset
         inset = base.copy()
         point = to_px(phi, phidot)
-        # a new segment where phi wraps past 2 pi, so the trail does not cross the inset
-        if not self._trail or point[0] < self._trail[-1][-1][0] - inset.shape[1] // 2:
+        # a new segment where phi wraps past 2 pi (either way), so the trail does not cross the
+        # inset
+        if not self._trail or abs(point[0] - self._trail[-1][-1][0]) > inset.shape[1] // 2:
             self._trail.append([])
         self._trail[-1].append(point)
         self._trail = self._trail[-3:]

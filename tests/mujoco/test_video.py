@@ -89,3 +89,23 @@ def test_the_camera_sensor_draws_its_detection_into_the_video(tmp_path):
     assert ok
     b, g, r = (frame[..., i].astype(int) for i in range(3))
     assert np.count_nonzero((g > 180) & (r < 90) & (b < 90)) > 20
+
+
+def test_the_inset_orbit_does_not_run_back_across_the_inset(tmp_path):
+    """The phase-portrait inset draws the orbit lap by lap: where phi wraps from 2 pi to 0 no line
+    joins the right edge to the left (it did: a grey line across the inset at phi'(0))."""
+    from butterfly_mj.model.params import RobotParams
+    from butterfly_mj.mujoco.files import load_model
+    from butterfly_mj.mujoco.video import EpisodeVideo
+    from butterfly_mj.planning.presets import orbit_from_preset
+
+    params = RobotParams()
+    orbit = orbit_from_preset(params, "designed")
+    phi = np.linspace(0.0, 2 * np.pi, 400)
+    with EpisodeVideo(load_model(params), tmp_path / "v.mp4", width=640, height=480,
+                      orbit_phi=phi, orbit_phidot=orbit.phidot(phi)) as video:  # fmt: skip
+        base, to_px = video._inset
+        row = to_px(0.0, float(orbit.phidot(np.array(0.0))))[1]
+    inner = base[row, 20:-20]  # the row of phi'(0), away from the two ends the orbit touches
+    grey = np.all(inner < 200, axis=-1) & np.all(inner > 100, axis=-1)
+    assert grey.mean() < 0.2, grey.mean()
