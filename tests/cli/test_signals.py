@@ -1,5 +1,5 @@
-"""Interrupted runs: SIGTERM and SIGINT end the command with 143 and 130, one line on stderr,
-and no output or temporary file left behind."""
+"""Interrupted runs: SIGTERM and SIGINT end a rendered episode within 2 s with 143 and 130, one
+line on stderr, and no output or temporary file left behind."""
 
 import os
 import signal
@@ -21,8 +21,10 @@ def test_an_interrupted_episode_leaves_nothing(tmp_path, sig, code):
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
     proc.send_signal(sig)
+    sent = time.monotonic()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code
+    assert time.monotonic() - sent < 2.0  # one signal ends it within seconds
     assert err.strip().splitlines()[-1].endswith(("terminated", "interrupted"))
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
