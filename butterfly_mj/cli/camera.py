@@ -14,15 +14,17 @@ __all__ = ["register"]
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Measure the rendered detector's phi errors along the orbit.
 
-    One period on the orbit under full state feedback; every frame of the vision camera rendered
-    at --camera-rate and size --camera-size, the ball detected, its phi compared with MuJoCo's.
-    The JSON's camera_model entry is what --camera-calibration reads."""
+    One period on the orbit under full state feedback; every frame of the vision camera at
+    --camera-rate and --camera-size, the ball detected, its phi compared with MuJoCo's. The
+    JSON's camera_model entry is what --camera-calibration reads."""
     from butterfly_mj.studies.camera import calibrate_report
 
     params, config, orbit, ctrl = _setup(args)
     duration = args.periods * orbit.period
-    report = calibrate_report(params, orbit, ctrl, rate_hz=args.camera_rate,
-                              size=args.camera_size, duration=duration)  # fmt: skip
+    with bar(args, duration * config.control_rate, "calibrate") as progress:
+        report = calibrate_report(params, orbit, ctrl, rate_hz=args.camera_rate,
+                                  size=args.camera_size, duration=duration,
+                                  progress=progress.update)  # fmt: skip
     return deliver(args, report)
 
 

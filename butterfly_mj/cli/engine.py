@@ -110,16 +110,16 @@ def cmd_episode(args: argparse.Namespace) -> int:
 def cmd_crossval(args: argparse.Namespace) -> int:
     """MuJoCo's contact forces against the Lagrange model, in closed loop.
 
-    Over several periods on the orbit: MuJoCo's F_n and F_s against the constrained model's
-    multipliers on the same states and torques (20 ms moving means), and the analytic and MuJoCo
-    closed loops from the same state over one period."""
+    Over several periods on the orbit: MuJoCo's F_n and F_s against the model's multipliers on
+    the same states and torques (20 ms means); the two closed loops from one state, one period."""
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
     from butterfly_mj.studies.crossval import crossval_report
 
     params, config, orbit, ctrl = _setup(args)
     sim = ButterflyMujoco.from_params(params, timestep=options.timestep_for(args, orbit))
-    report = crossval_report(sim, ctrl, orbit, periods=args.periods, config=config)
-    report.summary["timestep_s"] = float(sim.model.opt.timestep)
+    with bar(args, args.periods * orbit.period * config.control_rate, "crossval") as progress:
+        report = crossval_report(sim, ctrl, orbit, periods=args.periods, config=config,
+                                 progress=progress.update)  # fmt: skip
     return deliver(args, report)
 
 
@@ -153,9 +153,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)  # the episode's --video needs the folder
     argv = ["episode", "--duration", "20", "--robot", args.robot, "--video", out / "demo.mp4",
             "--json", args.json or out / "demo.json", "--log", out / "demo_log"]  # fmt: skip
-    argv += (["--params", args.params] if args.params else []) + [
-        item for p in args.param for item in ("--param", p)]  # fmt: skip
-    argv += ["--timestep", args.timestep]
+    argv += ["--params", args.params] * bool(args.params) + ["--param=" + p for p in args.param]
+    argv += ["--timestep", args.timestep] + ["--no-progress"] * args.no_progress
     try:
         return cmd_episode(build_parser().parse_args(map(str, argv)))
     finally:

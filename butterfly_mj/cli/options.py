@@ -1,6 +1,5 @@
-"""Shared options of the ``butterfly-mj`` commands: the robot, cache and output groups (``--json
-FILE``, ``--plot DIR``, ``--log STEM``; paths checked before any work starts) and the orbit's.
-"""
+"""Shared options of the ``butterfly-mj`` commands: robot, cache, progress, outputs (``--json
+FILE``, ``--plot DIR``, ``--log STEM``; paths checked before any work), the orbit's."""
 
 from __future__ import annotations
 
@@ -10,8 +9,8 @@ from collections.abc import Callable
 from butterfly_mj.fields import add_options, from_args, log_stem, out_dir, out_file
 from butterfly_mj.io import Outputs, Report
 
-__all__ = ["command", "add_outputs", "add_vhc", "add_timestep", "timestep_for", "orbit_spec",
-           "params_from", "deliver"]  # fmt: skip
+__all__ = ["command", "bar", "add_outputs", "add_vhc", "add_timestep", "timestep_for",
+           "orbit_spec", "params_from", "deliver"]  # fmt: skip
 
 
 def command(

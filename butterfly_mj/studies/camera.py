@@ -33,8 +33,9 @@ __all__ = ["calibrate", "calibrate_report", "budget_runs", "budget", "budget_rep
 
 
 def calibrate(params, orbit, controller, *, rate_hz: float = 60.0, size=(640, 480),
-              duration: float | None = None) -> dict[str, Any]:  # fmt: skip
-    """Detector error statistics along the orbit (see the module docstring)."""
+              duration: float | None = None, progress=None) -> dict[str, Any]:  # fmt: skip
+    """Detector error statistics along the orbit (see the module docstring); ``progress`` gets
+    the episode's control periods."""
     from butterfly_mj.mujoco.camera import BallCamera, phi_in_plate_frame
     from butterfly_mj.mujoco.episode import run_episode
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
@@ -54,7 +55,7 @@ def calibrate(params, orbit, controller, *, rate_hz: float = 60.0, size=(640, 48
         errors.append(phi - float(state[1]))
 
     config = EpisodeConfig(duration=duration or orbit.period)
-    run_episode(sim, controller, start_state(orbit, "orbit"), config,
+    run_episode(sim, controller, start_state(orbit, "orbit"), config, progress=progress,
                 frame_callback=frame, frame_interval_s=1.0 / rate_hz)  # fmt: skip
     cam.close()
     e = np.array(errors)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 
 from butterfly_mj.control import as_controller
-from butterfly_mj.io import Report
+from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
@@ -47,8 +47,10 @@ def cross_validate(
     periods: float = 5.2,
     window_s: float = 0.02,
     config: EpisodeConfig | None = None,
+    progress: Progress | None = None,
 ) -> tuple[dict[str, Any], EpisodeLog, dict[str, Array]]:
-    """MuJoCo against the analytic model on the orbit (see the module docstring).
+    """MuJoCo against the analytic model on the orbit (see the module docstring); ``progress``
+    gets the MuJoCo episode's control periods (``periods * orbit.period * control_rate``).
 
     Returns
     -------
@@ -62,7 +64,7 @@ def cross_validate(
     x0 = orbit.state(np.array(orbit.phi0))
     base = config or EpisodeConfig()
     cfg = EpisodeConfig(**{**base.__dict__, "duration": periods * orbit.period})
-    log = run_episode(sim, controller, x0, cfg, period_s=orbit.period)
+    log = run_episode(sim, controller, x0, cfg, period_s=orbit.period, progress=progress)
     dt = float(log.t[1] - log.t[0])
     settled = log.t >= cfg.settle_s
     fn_mj = moving_mean(log.Fn.sum(axis=1), window_s, dt)[settled]
@@ -147,6 +149,7 @@ def crossval_report(
     """The ``butterfly-mj crossval`` report (``kwargs`` of :func:`cross_validate`)."""
     summary, _, series = cross_validate(sim, controller, orbit, **kwargs)
     source = as_controller(controller).source
-    summary = {**summary, "orbit": orbit.describe(), "gains_source": source}
+    summary = {**summary, "orbit": orbit.describe(), "gains_source": source,
+               "timestep_s": float(sim.model.opt.timestep)}  # fmt: skip
     figure = lambda: plot_crossval(series, sim.params.m * sim.params.g)  # noqa: E731
     return Report("crossval", summary, {"crossval_forces.png": figure})
