@@ -100,6 +100,20 @@ def initial_state(task: OrbitTask, kind: str, value: Any) -> Array:
     return start_state(task.orbit, kind)
 
 
+def task_and_config(start: str, duration: float, episode: dict[str, Any] | None,
+                    **task: Any) -> tuple[OrbitTask, EpisodeConfig]:  # fmt: skip
+    """The orbit task (:func:`~butterfly_mj.envs.task.orbit_task` of ``task``) and the episode
+    settings of an environment, its start checked."""
+    check_start({"start": start}, start)
+    made = orbit_task(**task)
+    try:
+        config = EpisodeConfig(duration=duration, control_rate=task["control_rate"],
+                               **(episode or {}))  # fmt: skip
+    except TypeError as exc:
+        raise UserInputError(f"episode: {exc}") from None
+    return made, config
+
+
 class ButterflyOrbitEnv(gym.Env):
     """Hold the ball on the planned orbit (see the module docstring).
 
@@ -179,17 +193,11 @@ class ButterflyOrbitEnv(gym.Env):
             raise UserInputError("camera: acts only with sensor='camera-model'")
         if camera_name not in ("vision", "oblique"):
             raise UserInputError(f"camera_name: 'vision' or 'oblique', got {camera_name!r}")
-        check_start({"start": start}, start)
-        self.task = orbit_task(
-            robot=robot, vhc=vhc, params=params, param=param, control_rate=control_rate,
-            torque_max=torque_max, observe_transverse=observe_transverse,
-            observe_phase=observe_phase, reward=reward,
+        self.task, self.config = task_and_config(
+            start, duration, episode, robot=robot, vhc=vhc, params=params, param=param,
+            control_rate=control_rate, torque_max=torque_max, reward=reward,
+            observe_transverse=observe_transverse, observe_phase=observe_phase,
         )  # fmt: skip
-        try:
-            self.config = EpisodeConfig(duration=duration, control_rate=control_rate,
-                                        **(episode or {}))  # fmt: skip
-        except TypeError as exc:
-            raise UserInputError(f"episode: {exc}") from None
         self.randomization = DomainRandomization(
             randomize or {}, camera_sensor=sensor == "camera-model"
         )

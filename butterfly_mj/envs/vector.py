@@ -34,11 +34,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from butterfly_mj.envs.orbit import check_start, initial_state
-from butterfly_mj.envs.task import RewardSettings, orbit_task
+from butterfly_mj.envs.orbit import check_start, initial_state, task_and_config
+from butterfly_mj.envs.task import RewardSettings
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.batch import BatchRunner
-from butterfly_mj.mujoco.episode import EpisodeConfig
 from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.loop import control_substeps, termination_for
 from butterfly_mj.outcome import METRICS, REASONS
@@ -98,17 +97,11 @@ class ButterflyOrbitVectorEnv(VectorEnv):
             raise UserInputError(f"unknown keyword arguments {sorted(unknown)}")
         if not (isinstance(num_envs, int) and 1 <= num_envs <= 100_000):
             raise UserInputError(f"num_envs: an integer in [1, 100000], got {num_envs!r}")
-        check_start({"start": start}, start)
-        self.task = orbit_task(
-            robot=robot, vhc=vhc, params=params, param=param, control_rate=control_rate,
-            torque_max=torque_max, observe_transverse=observe_transverse,
-            observe_phase=observe_phase, reward=reward,
+        self.task, self.config = task_and_config(
+            start, duration, episode, robot=robot, vhc=vhc, params=params, param=param,
+            control_rate=control_rate, torque_max=torque_max, reward=reward,
+            observe_transverse=observe_transverse, observe_phase=observe_phase,
         )  # fmt: skip
-        try:
-            self.config = EpisodeConfig(duration=duration, control_rate=control_rate,
-                                        **(episode or {}))  # fmt: skip
-        except TypeError as exc:
-            raise UserInputError(f"episode: {exc}") from None
         self.num_envs, self.residual, self.start = num_envs, residual, start
         params = self.task.params
         model = load_model(params, timestep=timestep, torque_limit=self.task.torque_max)
