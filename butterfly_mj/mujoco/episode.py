@@ -151,7 +151,7 @@ def run_episode(
         raise UserInputError(
             f"duration: the log of {config.duration:g} s would need"
             f" {n_rows * LOG_ROW_BYTES / 2**30:.1f} GiB (limit {LOG_MEMORY_LIMIT / 2**30:.0f}"
-            " GiB); shorten the episode or log less often (log_every)"
+            " GiB); shorten the episode or log less often (--log-every N; log_every in the API)"
         )
     frame_interval = (frame_interval_s or 1 / 30) if frame_callback is not None else None
     loop = ControlLoop(sim, config, native=native)
