@@ -16,6 +16,7 @@ import math
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -309,14 +310,17 @@ class Outputs:
         self.discard()
 
 
-def run_interruptibly(func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
-                      **kwargs: Any) -> Any:  # fmt: skip
+def run_interruptibly(
+    func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
+    tick: Callable[[float], Any] | None = None, **kwargs: Any,
+) -> Any:  # fmt: skip
     """``func(*args, **kwargs)`` in a worker thread while the main thread waits, so that a
     Ctrl-C ends the wait within ``poll_s`` even while ``func`` is inside a long call into C
     (Python runs signal handlers in the main thread, between its own bytecodes: a solver's C
     call would otherwise hold the interrupt until it returns). The worker is a daemon: an
     interrupted command exits without it. Called off the main thread, ``func`` runs inline.
-    Exceptions of ``func`` are raised here."""
+    Exceptions of ``func`` are raised here. ``tick`` gets the seconds waited, every ``poll_s``
+    (an elapsed-time progress bar for a call that reports nothing itself)."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -331,8 +335,13 @@ def run_interruptibly(func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
 
     worker = threading.Thread(target=work, name=f"interruptible {func.__name__}", daemon=True)
     worker.start()
+    last = time.monotonic()
     while worker.is_alive():
         worker.join(poll_s)
+        if tick is not None:
+            now = time.monotonic()
+            tick(now - last)
+            last = now
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]

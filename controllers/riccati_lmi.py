@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
+from typing import Any
 
 import clarabel
 import numpy as np
@@ -153,6 +155,7 @@ def solve_lmi(
     samples: int = 1000,
     symmetric: bool | str = "auto",
     verbose: bool = False,
+    progress: Callable[[float], Any] | None = None,
 ) -> LMISolution:
     """Maximise tr X0 subject to the LMI (4.18) at ``samples`` times (``fourier`` harmonics).
 
@@ -171,6 +174,8 @@ def solve_lmi(
         N, LMI sample times over the period.
     symmetric : bool or "auto"
         Use only even harmonics and the first half-period (valid when A, B are T/2-periodic).
+    progress : callable, optional
+        Called with the seconds spent in the solver, every 0.1 s (it reports nothing itself).
     """
     start = time.perf_counter()
     if fourier < 0 or samples < 1:
@@ -228,7 +233,7 @@ def solve_lmi(
     solver = clarabel.DefaultSolver(
         P, q, sparse.csc_matrix(-F), b, [clarabel.PSDTriangleConeT(m)] * n_lmi, settings
     )
-    sol = run_interruptibly(solver.solve)  # Ctrl-C ends a long solve (see run_interruptibly)
+    sol = run_interruptibly(solver.solve, tick=progress)  # Ctrl-C ends a long solve
     solver_time = time.perf_counter() - solver_start
     status = str(sol.status)
     if "Solved" not in status:

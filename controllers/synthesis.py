@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -143,7 +144,8 @@ def _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period, ext
         ref = solve_periodic_riccati(t, A, B, Q, gamma, period)
         t_k, X = ref.t, ref.X
     else:
-        lmi = solve_lmi(t, A, B, Q, gamma, period, fourier=opts["fourier"], samples=opts["samples"])
+        lmi = solve_lmi(t, A, B, Q, gamma, period, fourier=opts["fourier"], samples=opts["samples"],
+                        progress=opts.get("progress"))  # fmt: skip
         t_k = np.linspace(0.0, period, 4001)
         X = lmi.X(t_k)
         X[-1] = X[0]  # periodic to rounding; exactly, for the periodic spline of the gains
@@ -165,6 +167,7 @@ def stabilize(
     settings: ControlSettings | None = None,
     *,
     cache: bool = False,
+    progress: Callable[[float], Any] | None = None,
     **options: Any,
 ) -> Stabilization:
     """Periodic gains for the orbit's transverse linearisation, verified by Floquet analysis:
@@ -206,6 +209,9 @@ def stabilize(
         at the state read.
     hold : float
         The hold (control) period [s] of ``sampled`` gains.
+    progress : callable, optional
+        Called with the seconds spent in the convex LMI's solver, every 0.1 s (``lmi`` only;
+        not part of the cache key).
 
     Examples
     --------
@@ -220,10 +226,11 @@ def stabilize(
     kwargs = {} if settings is None else settings.solver_options()
     kwargs.update(options)
     if not cache:
-        return _solve_gains(orbit, **kwargs)
+        return _solve_gains(orbit, progress=progress, **kwargs)
     inputs = {"params": orbit.reduced.params.to_dict(), "orbit": orbit.describe(),
               "options": to_jsonable(kwargs)}  # fmt: skip
-    return setup_cache.cached("gains", inputs, lambda: _solve_gains(orbit, **kwargs))
+    return setup_cache.cached("gains", inputs,
+                              lambda: _solve_gains(orbit, progress=progress, **kwargs))  # fmt: skip
 
 
 def _solve_gains(
@@ -239,6 +246,7 @@ def _solve_gains(
     lyapunov_segments: int = 200,
     gains: str = "sampled",
     hold: float = 1e-3,
+    progress: Callable[[float], Any] | None = None,
 ) -> Stabilization:
     """The gains of :func:`stabilize`, solved (no cache): every option.
 
@@ -258,7 +266,8 @@ def _solve_gains(
     A_spline, B_spline = periodic_splines(t, A, B, period)
     extra: dict[str, Any] = {"gains": gains}
     start = time.perf_counter()
-    opts = {"fourier": fourier, "samples": samples, "segments": lyapunov_segments}
+    opts = {"fourier": fourier, "samples": samples, "segments": lyapunov_segments,
+            "progress": progress}  # fmt: skip
     try:
         t_k, K, X = _continuous_gains(solver, t, A, B, A_spline, B_spline, Q, gamma, period,
                                       extra, **opts)  # fmt: skip

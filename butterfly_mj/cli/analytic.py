@@ -27,15 +27,16 @@ def synthesize_from(args: argparse.Namespace, params):
 
     settings = from_args(ControlSettings, args, Q=ControlSettings.parse_Q(args.Q))
     orbit = orbit_spec(args).plan(params)  # settings are validated before the orbit is planned
-    return orbit, stabilize(orbit, settings, cache=True)
+    with options.bar(args, None, f"gains ({settings.solver})", unit="s", delay=2.0) as progress:
+        return orbit, stabilize(orbit, settings, cache=True, progress=progress.update)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
     """The report's model verification scenarios (Sec. 2.5).
 
-    Simulate the constrained excessive-coordinate model from the report's state (2.28) with the
-    ball glued to the plates (a physical pendulum, compared with its elliptic-integral period) or
-    with the plates held (the ball rolling); --phi0 and --tilt start it elsewhere (at rest)."""
+    The constrained excessive-coordinate model from the report's state (2.28): the ball glued to
+    the plates (a pendulum, against its elliptic-integral period) or the plates held (the ball
+    rolling); --phi0 and --tilt start it elsewhere (at rest)."""
     from butterfly_mj.studies.verify import VerifySettings, verify_report
 
     settings = from_args(VerifySettings, args)
@@ -45,10 +46,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a periodic orbit on a VHC (report ch. 3).
 
-    Reduced dynamics, condition 3.7, equilibria, the periodic orbit by two methods, contact
-    forces and torque along it, and whether it is feasible. Exit 2 when the VHC or the initial
-    velocity admits no rotation, or the orbit breaks a feasibility bound (the message says where
-    and why; --allow-infeasible reports it instead)."""
+    Reduced dynamics, condition 3.7, equilibria, the orbit by two methods, contact forces and
+    torque along it, feasibility. Exit 2 when the VHC or speed admits no rotation, or the orbit
+    breaks a feasibility bound (the message says where and why; --allow-infeasible reports it)."""
     from butterfly_mj.planning.feasibility import FeasibilityBounds
     from butterfly_mj.planning.report import plan_report
 

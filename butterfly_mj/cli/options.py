@@ -38,12 +38,12 @@ def command(
     return p
 
 
-def bar(args: argparse.Namespace, total: float, desc: str, unit: str = "step"):
-    """The command's progress bar on stderr: off with --no-progress, and when not a terminal."""
+def bar(args: argparse.Namespace, total: float | None, desc: str, unit: str = "step", **kw):
+    """The progress bar on stderr (off with --no-progress and off a terminal; ``kw``: tqdm's)."""
     from tqdm import tqdm
 
     off = True if args.no_progress else None  # None: tqdm's own test for a terminal
-    return tqdm(total=int(total), desc=desc, unit=unit, unit_scale=True, disable=off)
+    return tqdm(total=total and int(total), desc=desc, unit=unit, unit_scale=1, disable=off, **kw)
 
 
 def params_from(args: argparse.Namespace):

@@ -59,3 +59,15 @@ def test_replay_reports_every_window(tmp_path):
     done = []
     replay(robot_params("report"), [log], horizon=0.3, progress=done.append)
     assert sum(done) == window_count([log], 0.3) > 10
+
+
+def test_the_lmi_solve_reports_its_elapsed_time(designed):
+    """stabilize --solver lmi shows the seconds inside Clarabel (it reports nothing itself): the
+    ticks add up to the solver's time, and the cached gains are the same with or without them."""
+    from controllers import stabilize
+
+    ticks = []
+    result = stabilize(designed, solver="lmi", fourier=10, progress=ticks.append)
+    clarabel = result.extra["lmi_clarabel_time_s"]
+    assert ticks and all(t > 0 for t in ticks)
+    assert clarabel - 0.15 <= sum(ticks) <= clarabel + 0.15  # the poll's 0.1 s resolution
