@@ -208,6 +208,46 @@ void butterfly_pose_batch(const butterfly_setup *s, const butterfly_batch *b, co
   }
 }
 
+/* BatchRunner.get_states for ids[0..n): (theta, phi, theta', phi') into out (n x 4), phi
+   unwrapped against each simulation's last reading (contact.ball_angle; turns and last_phi are
+   updated). nearbyint rounds half to even, as Python's round and numpy's do. */
+void butterfly_read_batch(const butterfly_setup *s, const butterfly_batch *b, const long *ids,
+                          int n, double *turns, double *last_phi, double *out) {
+  const double two_pi = 2.0 * M_PI;
+  double st[6];
+  for (int j = 0; j < n; j++) {
+    long i = ids[j];
+    plate_state_of(s, b->qpos + i * b->qpos_stride, b->qvel + i * b->qvel_stride, st);
+    double cx = st[2], cy = st[3], vx = st[4], vy = st[5];
+    double raw = atan2(cx, cy);
+    double t = turns[i] - two_pi * nearbyint((raw + turns[i] - last_phi[i]) / two_pi);
+    double phi = raw + t;
+    turns[i] = t;
+    last_phi[i] = phi;
+    out[4 * j] = st[0];
+    out[4 * j + 1] = phi;
+    out[4 * j + 2] = st[1];
+    out[4 * j + 3] = (vx * cy - vy * cx) / (cx * cx + cy * cy);
+  }
+}
+
+/* BatchRunner.slip_speeds for ids[0..n) along the tangents of the last pose (contact.ball_spin
+   and contact.slip_speed) into out (n). */
+void butterfly_slip_batch(const butterfly_setup *s, const butterfly_batch *b, const long *ids,
+                          int n, double *out) {
+  double st[6];
+  for (int j = 0; j < n; j++) {
+    long i = ids[j];
+    const double *qpos = b->qpos + i * b->qpos_stride, *qvel = b->qvel + i * b->qvel_stride;
+    plate_state_of(s, qpos, qvel, st);
+    const double *q = qpos + s->ball_qpos + 3, *w = qvel + s->ball_dof + 3;
+    double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+    double spin = 2 * (qx * qz - qw * qy) * w[0] + 2 * (qy * qz + qw * qx) * w[1] +
+                  (1 - 2 * (qx * qx + qy * qy)) * w[2];
+    out[j] = fabs(st[4] * b->tx[i] + st[5] * b->ty[i] + s->radius * (spin - st[1]));
+  }
+}
+
 /* runtime.contact_forces_per_plate: out = (Fn front, Fn back, Fs front, Fs back, count) */
 static void forces(const butterfly_setup *s, const mjData *d, const butterfly_state *w,
                    double out[5]) {

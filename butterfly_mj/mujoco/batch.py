@@ -123,6 +123,7 @@ class BatchRunner:
             "body_quat": self.body_quat, "pair_solimp": self.pair_solimp,
             "vartheta": self._vartheta, "tx": self._tangent[0], "ty": self._tangent[1],
             "posed_theta": self._posed_theta})  # fmt: skip
+        self._reads = self._native is not None and self._native.reads
 
     def _ids(self, ids: ArrayLike | None) -> NDArray[np.intp] | slice:
         return slice(None) if ids is None else np.asarray(ids, dtype=np.intp)
@@ -167,6 +168,9 @@ class BatchRunner:
 
     def get_states(self, ids: ArrayLike | None = None) -> Array:
         """(n, 4) generalized states of the simulations ``ids`` (default all), phi unwrapped."""
+        if self._reads:  # in C: the per-call cost of numpy on a few states is the most of it
+            return self._native.states(self._all if ids is None else self._all[ids],
+                                       self._turns, self._last_phi)  # fmt: skip
         sel = self._ids(ids)
         th, dth, cx, cy, vx, vy = self._plate_frame(sel)
         phi, dphi, turns = contact.ball_angle(
@@ -178,6 +182,8 @@ class BatchRunner:
 
     def slip_speeds(self, ids: ArrayLike | None = None) -> Array:
         """(n,) slip speeds [m/s] along the tangent the boxes were last posed with."""
+        if self._reads:
+            return self._native.slips(self._all if ids is None else self._all[ids])
         sel = self._ids(ids)
         _, dth, _, _, vx, vy = self._plate_frame(sel)
         q, v = self.qpos[sel], self.qvel[sel]

@@ -84,6 +84,11 @@ def _library():
     lib.butterfly_steps.argtypes = [p, p, p, p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p]
     lib.butterfly_pose_batch.restype = None
     lib.butterfly_pose_batch.argtypes = [p, p, p, ctypes.c_int, ctypes.c_int]
+    if hasattr(lib, "butterfly_read_batch"):  # (an extension built before them lacks these)
+        lib.butterfly_read_batch.restype = None
+        lib.butterfly_read_batch.argtypes = [p, p, p, ctypes.c_int, p, p, p]
+        lib.butterfly_slip_batch.restype = None
+        lib.butterfly_slip_batch.argtypes = [p, p, p, ctypes.c_int, p]
     return lib, ctypes.cast(ext.libmujoco.mj_step, p).value
 
 
@@ -180,6 +185,27 @@ class BatchPoses:
         """Pose the boxes of simulations ``ids`` (int array) for their current states."""
         ids = np.ascontiguousarray(ids, dtype=np.int64)
         self._lib.butterfly_pose_batch(*self._args, ids.ctypes.data, ids.size, int(impedance))
+
+    @property
+    def reads(self) -> bool:
+        """Whether the states and slip speeds are read in C too."""
+        return hasattr(self._lib, "butterfly_read_batch")
+
+    def states(self, ids: np.ndarray, turns: np.ndarray, last_phi: np.ndarray) -> np.ndarray:
+        """(n, 4) generalized states of simulations ``ids``, phi unwrapped against
+        ``last_phi`` (``turns`` and ``last_phi``, contiguous float64, updated in place)."""
+        ids = np.ascontiguousarray(ids, dtype=np.int64)
+        out = np.empty((ids.size, 4))
+        self._lib.butterfly_read_batch(*self._args, ids.ctypes.data, ids.size, turns.ctypes.data,
+                                       last_phi.ctypes.data, out.ctypes.data)  # fmt: skip
+        return out
+
+    def slips(self, ids: np.ndarray) -> np.ndarray:
+        """(n,) slip speeds [m/s] of simulations ``ids`` along their last posed tangents."""
+        ids = np.ascontiguousarray(ids, dtype=np.int64)
+        out = np.empty(ids.size)
+        self._lib.butterfly_slip_batch(*self._args, ids.ctypes.data, ids.size, out.ctypes.data)
+        return out
 
 
 def batch_poses(sim: ButterflyMujoco, arrays: dict[str, np.ndarray]) -> BatchPoses | None:

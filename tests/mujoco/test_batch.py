@@ -59,3 +59,27 @@ def test_the_native_batch_poses_equal_the_numpy_poses(params, path):
     for name in names:
         np.testing.assert_allclose(getattr(fast, name), getattr(plain, name), rtol=0, atol=1e-12,
                                    err_msg=name)  # fmt: skip
+
+
+def test_the_native_state_and_slip_reads_equal_numpys(params, designed, mj_model):
+    """get_states and slip_speeds in C (the extension) against numpy (native=False), on balls
+    rolling from starts on the orbit just before phi = 2 pi, over a second: the same numbers
+    to rounding, phi unwrapped past 2 pi by both (half of them cross it)."""
+    from butterfly_mj.mujoco import native
+
+    if not native.available():
+        pytest.skip("no C extension")
+    starts = designed.state(np.linspace(6.05, 6.25, 6))  # just before phi = 2 pi, rolling on
+    runners = [BatchRunner(params, mj_model, nsim=6, native=flag) for flag in (True, False)]
+    assert runners[0]._reads and not runners[1]._reads
+    for runner in runners:
+        runner.set_states(starts)
+    ids = np.array([5, 1, 3])
+    for _ in range(1000):
+        for runner in runners:
+            runner.step(np.zeros(6))
+        states = [r.get_states() for r in runners]
+        np.testing.assert_allclose(states[0], states[1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(runners[0].slip_speeds(ids), runners[1].slip_speeds(ids),
+                                   rtol=0, atol=1e-12)  # fmt: skip
+    assert np.sum(states[0][:, 1] > 2 * np.pi) >= 3  # balls went past 2 pi, unwrapped
