@@ -212,6 +212,7 @@ class ButterflyOrbitEnv(gym.Env):
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         self.observation_structure = self.task.observation_structure
         self._plant = self.task.params
+        self._renderer = self._viewer = None
         self._build(self._plant)
         # "human" only where a window can open (Gymnasium's check_env makes every mode listed)
         from butterfly_mj.mujoco.viewer import display_problem
@@ -222,7 +223,6 @@ class ButterflyOrbitEnv(gym.Env):
         modes = ["rgb_array"] + ([] if problem else ["human"])
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt)),
                          "render_modes": modes}  # fmt: skip
-        self._renderer = self._viewer = None
         self._x: tuple[float, float, float, float] | None = None
 
     # ------------------------------------------------------------------ MujocoEnv's members
@@ -232,7 +232,7 @@ class ButterflyOrbitEnv(gym.Env):
             params, timestep=self.timestep, torque_limit=self.task.torque_max
         )
         self.loop = ControlLoop(self.sim, self.config)
-        self._renderer = None
+        self.close()  # a renderer or viewer of the previous plant's model
 
     @property
     def model(self) -> mujoco.MjModel:
