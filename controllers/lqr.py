@@ -49,6 +49,12 @@ TABLE_COLUMNS = (
 )  # fmt: skip
 
 
+def _columns(table: Array) -> Array:
+    """The table's columns first, ``(k, ...)`` of ``(..., k)``: a transposed view for one axis
+    of points (``np.moveaxis``'s argument handling cost 25 us a call on the sweeps' hot path)."""
+    return table.T if table.ndim == 2 else np.moveaxis(table, -1, 0)
+
+
 @dataclasses.dataclass
 class TransverseLQR:
     """Transverse feedback with gains K(phi) along an orbit.
@@ -174,10 +180,10 @@ class TransverseLQR:
         if x.shape == (4,):
             return self.torque_from_floats(*x.tolist())
         cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
-        u, a_th, a_ph = self._law(np.moveaxis(self._lookup(cols[1]), -1, 0), *cols, VECTOR)
+        u, a_th, a_ph = self._law(_columns(self._lookup(cols[1])), *cols, VECTOR)
         if self.hold_period is not None:
             mid = self._midpoint(*cols, a_th, a_ph)
-            u = self._law(np.moveaxis(self._lookup(mid[1]), -1, 0), *mid, VECTOR)[0]
+            u = self._law(_columns(self._lookup(mid[1])), *mid, VECTOR)[0]
         if self.torque_limit is not None:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u
@@ -188,10 +194,10 @@ class TransverseLQR:
         x = np.asarray(states, dtype=float)
         cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
         table = self._lookup(cols[1])
-        u, a_th, a_ph = self._law(np.moveaxis(table, -1, 0), *cols, VECTOR)
+        u, a_th, a_ph = self._law(_columns(table), *cols, VECTOR)
         if self.hold_period is not None:
             mid = self._midpoint(*cols, a_th, a_ph)
-            u = self._law(np.moveaxis(self._lookup(mid[1]), -1, 0), *mid, VECTOR)[0]
+            u = self._law(_columns(self._lookup(mid[1])), *mid, VECTOR)[0]
         if self.torque_limit is not None:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u, self._transverse(x, table)

@@ -120,6 +120,7 @@ class ButterflyOrbitVectorEnv(VectorEnv):
         self.observation_structure = self.task.observation_structure
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.period))}
         self._all = np.arange(num_envs)
+        self._none = self._all[:0]
         self._k = np.zeros(num_envs, dtype=int)
         # the instants the verdict is judged on: (t, |x_perp|, F_n, slip, torque) per period
         self._trace = np.zeros((num_envs, self.n_ctrl, 5))
@@ -187,8 +188,9 @@ class ButterflyOrbitVectorEnv(VectorEnv):
                 f"actions: expected {self.num_envs} finite torques [N m], got shape"
                 f" {np.shape(actions)}"
             )
-        restart, live = self._all[self._ended], self._all[~self._ended]
-        if restart.size:  # NEXT_STEP autoreset: these only reset
+        restart, live = self._none, self._all
+        if self._ended.any():  # NEXT_STEP autoreset: these only reset
+            restart, live = self._all[self._ended], self._all[~self._ended]
             self._reset_ids(restart, {})
         tau = self.task.torque_max
         u = np.zeros(self.num_envs)
@@ -225,13 +227,15 @@ class ButterflyOrbitVectorEnv(VectorEnv):
         rewards = np.where(code == 0, self.task.reward(self._norms, u), 0.0)
         terminated = code > 0
         truncated = ~terminated & (self._k >= self.n_ctrl)
-        rewards[restart] = 0.0
-        terminated[restart] = truncated[restart] = False
-        ended = self._all[terminated | truncated]
+        if restart.size:
+            rewards[restart] = 0.0
+            terminated[restart] = truncated[restart] = False
+        done = terminated | truncated
         infos = self._infos(u, fn, slip, _REASONS[code])
-        if ended.size:
+        if done.any():
+            ended = self._all[done]
             self._outcomes(infos, ended, code)
-        self._ended[ended] = True
+            self._ended[ended] = True
         return obs, rewards, terminated, truncated, infos
 
     def _infos(self, u: Array, fn: Array, slip: Array, reasons: list) -> dict[str, Any]:
