@@ -251,3 +251,8 @@ class RenderedCamera:
         cv2.drawMarker(bgr, centre, (0, 255, 0), cv2.MARKER_CROSS, 8, 1)
         for u, v in found.points[:: max(1, len(found.points) // 40)]:
             cv2.circle(bgr, (int((u + 0.5) * k), int((v + 0.5) * k)), 1, (255, 255, 0), -1)
+        # the legend, bottom left (the phase-portrait inset is bottom right)
+        legend = "camera: detected ball (green circle, + centre), its edge pixels (cyan)"
+        org = (10, bgr.shape[0] - 12)
+        for colour, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+            cv2.putText(bgr, legend, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, width, cv2.LINE_AA)
