@@ -367,15 +367,18 @@ class ButterflyOrbitEnv(gym.Env):
     def outcome(self, code: int) -> dict[str, Any]:
         """The verdict and metrics of the episode so far, ended with ``code`` (the recorder of
         ``butterfly-mj episode``, fed the same instants)."""
-        rule, loop = self.loop.rule, self.loop
-        trace = np.array(self._trace, dtype=float).reshape(-1, 5)
-        end_s = loop.step * loop.timestep
-        recorder = rule.recorder(1, end_s=end_s, control_period=loop.period)
-        t = trace[:, 0]
-        recorder.record([0], t, trace[None, :, 1], fn=trace[None, :, 2], slip=trace[None, :, 3],
-                        torque=trace[None, :, 4],
-                        settled=rule.settled(np.round(t / loop.timestep)))  # fmt: skip
-        row = recorder.finish([code], [end_s]).row()
+        loop = self.loop
+        t, norm, fn, slip, u = np.array(self._trace, dtype=float).reshape(-1, 5).T
+        row = loop.rule.judge(
+            t,
+            norm,
+            fn=fn,
+            slip=slip,
+            torque=u,
+            reason=code,
+            end_s=loop.step * loop.timestep,
+            control_period=loop.period,
+        ).row()
         return {name: row[name] for name in METRICS}
 
     # ------------------------------------------------------------------ rendering

@@ -260,14 +260,17 @@ class ButterflyOrbitVectorEnv(VectorEnv):
         mask[ended] = True
         for i in ended.tolist():
             k = int(self._k[i])
-            trace = self._trace[i, :k]
-            end_s = k * self.period
-            recorder = self.rule.recorder(1, end_s=end_s, control_period=self.period)
-            t = trace[:, 0]
-            recorder.record([0], t, trace[None, :, 1], fn=trace[None, :, 2],
-                            slip=trace[None, :, 3], torque=trace[None, :, 4],
-                            settled=self.rule.settled(np.round(t / self.timestep)))  # fmt: skip
-            row = recorder.finish([code[i]], [end_s]).row()
+            t, norm, fn, slip, u = self._trace[i, :k].T
+            row = self.rule.judge(
+                t,
+                norm,
+                fn=fn,
+                slip=slip,
+                torque=u,
+                reason=code[i],
+                end_s=k * self.period,
+                control_period=self.period,
+            ).row()
             for name in METRICS:
                 rows[name][i] = row[name]
         for name in METRICS:

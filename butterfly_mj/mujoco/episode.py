@@ -144,8 +144,8 @@ def run_episode(
     check_control_period(controller, config.control_rate)
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)
-    per_control = control_substeps(dt, config.control_rate)
-    n_ctrl = max(1, int(round(config.duration / (dt * per_control))))
+    loop = ControlLoop(sim, config, native=native)
+    rule, per_control, n_ctrl = loop.rule, loop.per_control, loop.n_ctrl
     n_rows = -(-n_ctrl // config.log_every)
     if n_rows * LOG_ROW_BYTES > LOG_MEMORY_LIMIT:
         raise UserInputError(
@@ -154,9 +154,7 @@ def run_episode(
             " GiB); shorten the episode or log less often (--log-every N; log_every in the API)"
         )
     frame_interval = (frame_interval_s or 1 / 30) if frame_callback is not None else None
-    loop = ControlLoop(sim, config, native=native)
     loop.reset(x0)
-    rule, per_control, n_ctrl = loop.rule, loop.per_control, loop.n_ctrl
     fast = controller.torque_from_floats
     limit, log_every = config.torque_limit, config.log_every
     rows: list[tuple] = []

@@ -112,16 +112,11 @@ class EpisodeLog:
     def outcome(self) -> Outcome:
         """The episode's verdict and metrics (a one-row :class:`~butterfly_mj.outcome.Outcome`),
         by the same recorder as a batched sweep's."""
-        rule = self.termination
-        dt = float(self.metadata["timestep_s"])
-        recorder = rule.recorder(
-            1, end_s=self.duration_s, control_period=float(self.metadata["control_period_s"])
-        )
-        recorder.record([0], self.t, np.linalg.norm(self.x_perp, axis=1)[None],
-                        fn=self.Fn.sum(axis=1)[None], slip=self.slip[None],
-                        torque=self.torque[None],
-                        settled=rule.settled(np.round(self.t / dt)))  # fmt: skip
-        return recorder.finish([reason_code(self.terminated_reason)], [self.duration_s])
+        return self.termination.judge(
+            self.t, np.linalg.norm(self.x_perp, axis=1), fn=self.Fn.sum(axis=1), slip=self.slip,
+            torque=self.torque, reason=reason_code(self.terminated_reason),
+            end_s=self.duration_s, control_period=float(self.metadata["control_period_s"]),
+        )  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary of ``butterfly-mj episode``."""

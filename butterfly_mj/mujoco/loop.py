@@ -27,7 +27,6 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from butterfly_mj.model.xp import SCALAR
-from butterfly_mj.mujoco import contact
 from butterfly_mj.mujoco.native import period_steps
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.termination import Termination
@@ -98,14 +97,7 @@ class ControlLoop:
 
     def read(self) -> tuple[float, float, float, float]:
         """The state (theta, phi, theta', phi') now, phi unwrapped (floats: the hot path)."""
-        sim = self.sim
-        th, dth, px, py, vx, vy = sim._floats()
-        cx, cy, rvx, rvy = contact.plate_frame(th, dth, px, py, vx, vy, SCALAR)
-        phi, dphi, sim._turns = contact.ball_angle(
-            cx, cy, rvx, rvy, sim._turns, sim._last_phi, SCALAR
-        )
-        sim._last_phi = phi
-        return th, phi, dth, dphi
+        return self.sim.read_state()
 
     @staticmethod
     def finite(x: tuple[float, float, float, float]) -> bool:

@@ -34,7 +34,7 @@ import numpy as np
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.xp import SCALAR, VECTOR
-from butterfly_mj.outcome import REASONS, VERDICTS, OutcomeRecorder
+from butterfly_mj.outcome import REASONS, VERDICTS, Outcome, OutcomeRecorder
 
 __all__ = ["Termination", "REASONS", "VERDICTS", "SCALAR", "VECTOR"]
 
@@ -140,6 +140,19 @@ class Termination:
         return OutcomeRecorder(n, converge_tol=self.converge_tol,
                                judge_window_s=self.judge_window_s, end_s=end_s,
                                control_period=control_period)  # fmt: skip
+
+    def judge(self, t: Any, norm: Any, *, fn: Any, slip: Any, torque: Any, reason: int,
+              end_s: float, control_period: float) -> Outcome:  # fmt: skip
+        """The one-row :class:`~butterfly_mj.outcome.Outcome` of one episode's trace at its
+        control instants ``t`` (k,) [s]: |x_perp|, F_n [N], slip [m/s] and torque [N m], each
+        (k,); ended with the code ``reason`` at ``end_s`` [s] (an episode's log and the
+        environments judge their traces by it)."""
+        t = np.asarray(t, dtype=float)
+        recorder = self.recorder(1, end_s=end_s, control_period=control_period)
+        recorder.record([0], t, np.asarray(norm)[None], fn=np.asarray(fn)[None],
+                        slip=np.asarray(slip)[None], torque=np.asarray(torque)[None],
+                        settled=self.settled(np.round(t / self.timestep)))  # fmt: skip
+        return recorder.finish([reason], [end_s])
 
     def settled(self, step: Any) -> Any:
         """Whether physics step ``step`` (an integer or an array) is past the settling time."""
