@@ -25,6 +25,7 @@ OUTCOMES = {
     "attracted": r"verdict\s+attracted",
     "converged: true": r"converged\s+True",
     "0 contact drops": r"contact_drops\s+0\b",
+    "balanced": r"verdict\s+balanced",
 }
 
 

@@ -22,11 +22,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from butterfly_mj.io import Report
     from butterfly_mj.runs.campaign import load_spec
     from butterfly_mj.runs.campaign_run import run_campaign
-    from controllers.synthesis import ControlSettings, stabilize
+    from controllers.choice import design_for_spec
 
     spec = load_spec(args.spec)
-    settings = ControlSettings(**spec.control_settings())
-    controller = stabilize(spec.orbit(), settings, cache=True).controller
+    controller = design_for_spec(spec)
     out = args.out or Path("renders") / "campaigns" / spec.name
     with bar(args, spec.size, spec.name, unit="ep") as progress:
         counts: dict[str, int] = {}

@@ -1,5 +1,5 @@
-"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, crossval, roa, view, demo; the
-robot's logs: replay, fit."""
+"""Commands of the MuJoCo engine: mjcf, validate-mujoco, episode, balance, crossval, roa, view,
+demo; the robot's logs: replay, fit."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from butterfly_mj.fields import add_option, add_options, from_args, out_dir, out
 from butterfly_mj.io import Outputs, Report
 from butterfly_mj.planning.presets import EPISODE_Q_DIAG
 
-__all__ = ["register"]
+__all__ = ["register", "add_sensing", "sensing_from"]
 _to_stderr = lambda text: print(text, file=sys.stderr)  # noqa: E731 (sys.stderr at call time)
 MUJOCO_Q = ",".join(f"{q:g}" for q in EPISODE_Q_DIAG)  # controllers.EPISODE_Q
 
@@ -86,25 +86,67 @@ def cmd_episode(args: argparse.Namespace) -> int:
     only through the plate motor, from the orbit or from rest; log, summarise, optionally render
     an mp4. The transverse norm left on the orbit comes from the torque held over each control
     period and MuJoCo's 0.25 ms Euler step (about 0.0016 on designed, 0.005 on surov2015)."""
-    from butterfly_mj.runs.episode import SensorSettings, VideoSettings, episode_report
-    from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
+    from butterfly_mj.runs.episode import episode_report
 
-    sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
-    video = from_args(VideoSettings, args)  # validated now, the path is reserved below
-    camera_model = from_args(CameraModel, args, seed=args.seed)
-    camera = with_calibration(camera_model, sensor.camera_calibration)
+    sensing_from(args)  # validated before the gains are designed
     params, config, orbit, ctrl = _setup(args)
     with Outputs() as out:
-        if args.video:
-            video = from_args(VideoSettings, args, path=out.reserve(args.video))
         with bar(args, config.duration * config.control_rate, "episode") as progress:
             report = episode_report(
-                params, orbit, ctrl, config, start=args.start, sensor=sensor, camera=camera,
-                video=video if args.video else None, progress=progress.update,
+                params, orbit, ctrl, config, start=args.start, progress=progress.update,
                 metadata={"gains_source": ctrl.source}, timestep=options.timestep_for(args, orbit),
+                **sensing_from(args, out),
             )  # fmt: skip
         report.summary.update({"video": str(args.video)} if args.video else {})
         return deliver(args, report, out=out)
+
+
+def cmd_balance(args: argparse.Namespace) -> int:
+    """Balance the ball at an unstable equilibrium (the rim level, the motor holding gravity).
+
+    Linearisation against MuJoCo's (mjd_transitionFD), sampled-data LQR, region of attraction
+    (a sampled Lyapunov estimate), an episode; balanced: within --tol at the end, no drop."""
+    from butterfly_mj.mujoco.episode import EpisodeConfig
+    from butterfly_mj.runs.balance import BalanceSettings, balance_report
+    from controllers.balance import design_balance
+
+    settings, config = from_args(BalanceSettings, args), from_args(EpisodeConfig, args)
+    sensing_from(args)  # validated before the design
+    law = design_balance(params_from(args), settings.equilibrium, control_rate=config.control_rate,
+                         torque_limit=config.torque_limit)  # fmt: skip
+    with Outputs() as out, bar(args, config.duration * config.control_rate, "balance") as done:
+        run = dict(progress=done.update, timestep=options.timestep_for(args, None))
+        report = balance_report(law, config, settings, **run, **sensing_from(args, out))
+        return deliver(args, report, out=out)
+
+
+def sensing_from(args: argparse.Namespace, out: Outputs | None = None) -> dict:
+    """The sensor, camera model and video of an episode's options (``out``: reserve the video's
+    path in it)."""
+    from butterfly_mj.runs.episode import SensorSettings, VideoSettings
+    from butterfly_mj.sensing.camera_model import CameraModel, with_calibration
+
+    sensor = from_args(SensorSettings, args, camera_size=args.camera_size)
+    path = out.reserve(args.video) if args.video and out is not None else None
+    video = from_args(VideoSettings, args, path=path)
+    camera = from_args(CameraModel, args, seed=args.seed)
+    return {"sensor": sensor, "camera": with_calibration(camera, sensor.camera_calibration),
+            "video": video if args.video else None}  # fmt: skip
+
+
+def add_sensing(p: argparse.ArgumentParser) -> None:
+    """An episode's video and sensor options (episode, balance)."""
+    from butterfly_mj.runs.episode import SensorSettings, VideoSettings
+    from butterfly_mj.sensing.camera_model import CameraModel
+
+    g = p.add_argument_group("video")
+    g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
+    add_options(g, VideoSettings, ["fps", "width", "height", "camera", "antialias"])
+    g = p.add_argument_group("sensor")
+    add_options(g, SensorSettings, ["sensor", "camera_calibration", "estimator_accel_psd"])
+    fields = ["rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout", "uncompensated"]
+    add_options(g, CameraModel, fields)
+    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
 
 
 def cmd_crossval(args: argparse.Namespace) -> int:
@@ -225,8 +267,7 @@ def _engine_options(p: argparse.ArgumentParser, *episode: str, **defaults) -> No
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.planning.presets import OrbitSpec
-    from butterfly_mj.runs.episode import SensorSettings, VideoSettings
-    from butterfly_mj.sensing.camera_model import CameraModel
+    from butterfly_mj.runs.balance import BALANCE_TOL, BalanceSettings
     from butterfly_mj.sensing.robot_log import LogReading
     from butterfly_mj.studies.fit import FitSettings
     from butterfly_mj.studies.replay import ReplaySettings
@@ -245,15 +286,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_outputs(p)
     p = command(sub, "episode", cmd_episode)
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
-    g = p.add_argument_group("video")
-    g.add_argument("--video", metavar="FILE", type=out_file(".mp4"), help="render an mp4")
-    add_options(g, VideoSettings, ["fps", "width", "height", "camera", "antialias"])
-    g = p.add_argument_group("sensor")
-    add_options(g, SensorSettings, ["sensor", "camera_calibration", "estimator_accel_psd"])
-    fields = ["rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout", "uncompensated"]
-    add_options(g, CameraModel, fields)
-    add_option(g, "--camera-size", (640, 480), "camera image WIDTHxHEIGHT [px]", kind=size)
+    add_sensing(p)
     _engine_options(p)
+    add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
+    p = command(sub, "balance", cmd_balance)
+    add_options(p.add_argument_group("balance"), BalanceSettings)
+    add_sensing(p)
+    add_episode(p, "duration", "control_rate", "torque_limit", "converge_tol", "judge_window_s",
+                "slip_threshold", "seed", duration=30.0, converge_tol=BALANCE_TOL)  # fmt: skip
+    options.add_timestep(p)
     add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")
     p = command(sub, "crossval", cmd_crossval)
     add_option(p, "--periods", 5.2, "orbit periods to simulate", lo=5, hi=100)

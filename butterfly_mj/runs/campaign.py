@@ -13,6 +13,8 @@ A spec names a base scenario and axes; the campaign is every combination of the 
     Q = "1,1,10"
     duration = 5.0         # and any other EpisodeConfig field
     start = "orbit"        # the start unless the axes set it: "orbit" (at phi0) or "rest"
+    controller = "lqr"     # the transverse LQR; "balance": the balancing LQR at
+    equilibrium = "waist"  # this equilibrium (a name or a ball angle), with start = "equilibrium"
 
     [[axes]]               # a grid: the product of its columns' values
     kind = "grid"
@@ -94,7 +96,12 @@ IMPULSE_COLUMNS = ("impulse.ball", "impulse.ball_angle", "impulse.plates", "impu
 CAMERA_FIELDS = ("rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout")
 CAMERA_COLUMNS = tuple(f"camera.{name}" for name in CAMERA_FIELDS)
 _BATCH_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS)
-_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep")
+_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep",
+               "controller", "equilibrium")  # fmt: skip
+
+#: The controllers a spec may name in ``[base] controller``: the transverse LQR (default) and
+#: the balancing LQR at ``[base] equilibrium`` (a name or a ball angle; start "equilibrium").
+CONTROLLERS = ("lqr", "balance")
 _MAX_EPISODES = 10_000_000
 
 
@@ -216,6 +223,17 @@ class CampaignSpec:
 
         return OrbitSpec(self.base.get("vhc", "designed")).plan(self.nominal())
 
+    @property
+    def controller_kind(self) -> str:
+        """``[base] controller``, one of :data:`CONTROLLERS` (default ``lqr``); the law itself is
+        designed by :func:`controllers.choice.design_for_spec` (runs never import controllers)."""
+        kind = self.base.get("controller", "lqr")
+        if kind not in CONTROLLERS:
+            raise UserInputError(
+                f"[base] controller: expected one of {', '.join(CONTROLLERS)}, got {kind!r}"
+            )
+        return kind
+
     def control_settings(self) -> dict[str, Any]:
         """How the one controller of the campaign is designed on the nominal robot: the
         keyword arguments of ``controllers.ControlSettings``, ``Q`` from ``[base] Q``
@@ -291,13 +309,20 @@ class CampaignSpec:
                 out.append(Chunk(len(out), members[start : start + self.chunk_size]))
         return out
 
-    def start_states(self, orbit, index: Sequence[int]) -> Array:
-        """Initial states (k, 4) of episodes ``index`` on the nominal ``orbit``."""
+    def start_states(self, orbit, index: Sequence[int], equilibrium=None) -> Array:
+        """Initial states (k, 4) of episodes ``index`` on the nominal ``orbit``, or at the
+        balancing law's ``equilibrium`` (``[base] start = "equilibrium"``)."""
         index = np.asarray(index, dtype=int)
         start = self.base.get("start", "orbit")
-        if start not in ("orbit", "rest"):
-            raise UserInputError(f"[base].start: 'orbit' or 'rest', got {start!r}")
-        if "orbit_phi" in self.rows:
+        if start not in ("orbit", "rest", "equilibrium"):
+            raise UserInputError(f"[base].start: 'orbit', 'rest' or 'equilibrium', got {start!r}")
+        if (start == "equilibrium") != (equilibrium is not None):
+            raise UserInputError(
+                "[base].start: 'equilibrium' goes with controller = 'balance' (and only with it)"
+            )
+        if start == "equilibrium":
+            states = np.repeat(equilibrium.state[None], index.size, axis=0)
+        elif "orbit_phi" in self.rows:
             states = orbit.state(self.rows["orbit_phi"][index])
         elif start == "orbit":
             states = np.repeat(orbit.state(np.array(orbit.phi0))[None], index.size, axis=0)

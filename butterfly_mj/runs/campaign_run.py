@@ -68,7 +68,7 @@ def run_chunk(
     ``progress``: called with episode-steps as a batched chunk runs."""
     index = chunk.index
     plant = plant or spec.plant(int(index[0]))
-    states = spec.start_states(controller.orbit, index)
+    states = spec.start_states(controller.orbit, index, getattr(controller, "equilibrium", None))
     if model == "analytic":
         return _analytic_columns(spec, chunk, controller, plant, states)
     seeds = spec.seeds(index)

@@ -143,11 +143,12 @@ def orbit_metadata(orbit: PeriodicOrbit, name: str | None = None) -> dict[str, A
 
 def run_mujoco_episode(
     params: RobotParams,
-    orbit: PeriodicOrbit,
+    orbit: PeriodicOrbit | None,
     controller,
     config: EpisodeConfig,
     *,
     start: str = "orbit",
+    x0: np.ndarray | None = None,
     sensor: SensorSettings | None = None,
     camera: CameraModel | None = None,
     video: VideoSettings | None = None,
@@ -156,10 +157,13 @@ def run_mujoco_episode(
     timestep: float | None = None,
 ) -> tuple[dict[str, Any], EpisodeLog]:
     """Run one episode (see the module docstring) at MuJoCo time step ``timestep`` [s] (None:
-    the model's own)."""
+    the model's own). ``x0`` (4,) starts it there instead of at ``start`` (which then only names
+    the start in the summary); a law that stabilises no orbit (balancing) passes ``orbit=None``
+    and ``x0``."""
     sensor = sensor or SensorSettings()
     sim = ButterflyMujoco.from_params(params, timestep=timestep)
-    x0 = start_state(orbit, start)
+    if x0 is None:
+        x0 = start_state(orbit, start)
     if sensor.sensor == "state" and (
         sensor.camera_calibration is not None or (camera is not None and _camera_changed(camera))
     ):  # a camera setting that would do nothing: refused, naming both
@@ -170,8 +174,9 @@ def run_mujoco_episode(
     if camera is None:
         camera = with_calibration(CameraModel(seed=config.seed), sensor.camera_calibration)
     wrapped, rendered = sensing_controller(params, sim, controller, sensor, camera, config)
-    meta = {"orbit": orbit_metadata(orbit), **(metadata or {})}
-    run = {"progress": progress, "metadata": meta, "period_s": orbit.period}
+    meta = {"orbit": orbit_metadata(orbit) if orbit is not None else None, **(metadata or {})}
+    run = {"progress": progress, "metadata": meta,
+           "period_s": orbit.period if orbit is not None else None}  # fmt: skip
     if video is None:
         log = run_episode(sim, wrapped, x0, config, **run)
         frames = None
@@ -187,8 +192,8 @@ def run_mujoco_episode(
             height=video.height,
             camera=video.camera,
             antialias=video.antialias,
-            orbit_phi=phi,
-            orbit_phidot=orbit.phidot(phi),
+            orbit_phi=phi if orbit is not None else None,
+            orbit_phidot=orbit.phidot(phi) if orbit is not None else None,
         ) as writer:
             writer.annotate = rendered.annotate if rendered is not None else None
             log = run_episode(

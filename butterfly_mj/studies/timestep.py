@@ -44,7 +44,10 @@ def auto_timestep(orbit: PeriodicOrbit) -> float:
     return CANDIDATES[-1]
 
 
-def resolve(value: str | float, orbit: PeriodicOrbit) -> float:
+def resolve(value: str | float, orbit: PeriodicOrbit | None) -> float:
     """The time step [s] of ``--timestep value`` for ``orbit``: ``"auto"`` is
-    :func:`auto_timestep`, a number is taken as it is."""
-    return auto_timestep(orbit) if value == "auto" else float(value)
+    :func:`auto_timestep`, a number is taken as it is. Without an orbit (balancing at rest) the
+    contact does not turn (Omega = 0): auto is the largest candidate."""
+    if value != "auto":
+        return float(value)
+    return auto_timestep(orbit) if orbit is not None else CANDIDATES[0]
