@@ -22,7 +22,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Controller", "as_controller", "CONTROLLER_MEMBERS"]
+__all__ = ["Controller", "as_controller", "CONTROLLER_MEMBERS", "fresh", "rows_of"]
 
 Array = NDArray[np.float64]
 
@@ -117,3 +117,16 @@ def as_controller(law: Any) -> Controller:
     if not callable(law):
         raise TypeError(f"controller: expected a callable state -> torque, got {law!r}")
     return _Completed(law)
+
+
+def fresh(law: Any, n: int = 1) -> Any:
+    """``law`` ready for ``n`` new simulations: a law with memory (``law.stateful``, the
+    super-twisting one) is copied with its memory cleared (``law.fresh(n)``), so that episodes,
+    and threads sharing one law, never share a memory; any other law is returned as it is."""
+    return law.fresh(n) if getattr(law, "stateful", False) else law
+
+
+def rows_of(law: Any, rows: Any) -> dict[str, Any]:
+    """The keyword a law with memory takes with a batch of states: which of its ``n``
+    simulations the rows are (``{"rows": rows}``); nothing for a memoryless law."""
+    return {"rows": rows} if getattr(law, "stateful", False) else {}

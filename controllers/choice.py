@@ -16,14 +16,16 @@ __all__ = ["design_for_spec"]
 def design_for_spec(spec: Any, *, cache: bool = True) -> Any:
     """The one controller of the campaign ``spec`` (a
     :class:`~butterfly_mj.runs.campaign.CampaignSpec`), designed on the nominal robot at the
-    episodes' control rate: ``lqr`` the transverse LQR of ``[base] vhc`` (``Q``, ``gains``);
-    ``balance`` the balancing LQR at ``[base] equilibrium`` (default ``waist``)."""
-    if spec.controller_kind == "balance":
+    episodes' control rate: an orbital law of :data:`~controllers.orbital.ORBITAL` on the
+    transverse LQR of ``[base] vhc`` (``Q``, ``gains``), or ``balance``: the balancing LQR at
+    ``[base] equilibrium`` (default ``waist``)."""
+    kind = spec.controller_kind
+    if kind == "balance":
         from controllers.balance import design_balance
 
         where = str(spec.base.get("equilibrium", "waist"))
         return design_balance(spec.nominal(), where, control_rate=spec.config().control_rate)
     from controllers.synthesis import ControlSettings, stabilize
 
-    settings = ControlSettings(**spec.control_settings())
+    settings = ControlSettings(**spec.control_settings(), controller=kind)
     return stabilize(spec.orbit(), settings, cache=cache).controller

@@ -24,7 +24,7 @@ True
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -142,13 +142,24 @@ class TransverseLQR:
     def _law(self, row: Any, theta: Any, phi: Any, dtheta: Any, dphi: Any, xp) -> tuple:
         """The control law u = (v - P1) / K1 with v = K x_perp, for one table row of floats or
         the columns of many (:data:`TABLE_COLUMNS`); also the accelerations it causes."""
-        th_off, d1, d2, v_star, k_y, k_dy, k_z, *geo = row
-        a_th, a_ph, b_th, b_ph = drift_and_input(self._constants, geo, theta, dtheta, dphi, xp)
+        th_off, d1, d2, v_star, k_y, k_dy, k_z = row[:7]
+        a_th, a_ph, b_th, b_ph = drift_and_input(self._constants, row[7:18], theta, dtheta, dphi,
+                                                 xp)  # fmt: skip
         P1 = a_th - d2 * dphi * dphi - d1 * a_ph
         K1 = b_th - d1 * b_ph
         v = k_y * (theta - th_off - phi) + k_dy * (dtheta - d1 * dphi) + k_z * (dphi - v_star)
+        if self._reaches:
+            v = v + self._reaching(row, theta - th_off - phi, dtheta - d1 * dphi, dphi - v_star, xp)
         u = (v - P1) / K1
         return u, a_th + b_th * u, a_ph + b_ph * u
+
+    #: Whether :meth:`_law` adds :meth:`_reaching` (a class constant: the LQR's hot path skips it).
+    _reaches: ClassVar[bool] = False
+
+    def _reaching(self, row: Any, y: Any, dy: Any, z: Any, xp) -> Any:
+        """A term added to v (none here; the sliding-mode law's reaching term,
+        :class:`controllers.smc.SlidingModeController`)."""
+        return 0.0
 
     def _midpoint(self, theta, phi, dtheta, dphi, a_th, a_ph) -> tuple:
         """The state half a hold period ahead (second order in the hold period)."""

@@ -36,6 +36,7 @@ from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
 from controllers.lqr import TransverseLQR
 from controllers.lyapunov import LyapunovError, synthesize_lyapunov_gains
+from controllers.orbital import ORBITAL, orbital_controller
 from controllers.riccati_lmi import LMIError, solve_lmi
 from controllers.riccati_reference import (
     PeriodicRiccatiError,
@@ -83,6 +84,8 @@ class Stabilization:
     lmi_gap_to_reference : float or None
         max over t of ||X_lmi - X_ref|| / ||X_ref|| (Frobenius).
     controller : TransverseLQR
+        Or the orbital law ``settings.controller`` names on its gains
+        (:func:`controllers.orbital.orbital_controller`).
     extra : dict
     """
 
@@ -226,11 +229,20 @@ def stabilize(
     kwargs = {} if settings is None else settings.solver_options()
     kwargs.update(options)
     if not cache:
-        return _solve_gains(orbit, progress=progress, **kwargs)
-    inputs = {"params": orbit.reduced.params.to_dict(), "orbit": orbit.describe(),
-              "options": to_jsonable(kwargs)}  # fmt: skip
-    return setup_cache.cached("gains", inputs,
-                              lambda: _solve_gains(orbit, progress=progress, **kwargs))  # fmt: skip
+        result = _solve_gains(orbit, progress=progress, **kwargs)
+    else:
+        inputs = {"params": orbit.reduced.params.to_dict(), "orbit": orbit.describe(),
+                  "options": to_jsonable(kwargs)}  # fmt: skip
+        solve = lambda: _solve_gains(orbit, progress=progress, **kwargs)  # noqa: E731
+        result = setup_cache.cached("gains", inputs, solve)
+    kind = "lqr" if settings is None else settings.controller
+    if kind == "lqr":
+        return result
+    law = orbital_controller(result.controller, kind)
+    described = law.describe()
+    extra = {**result.extra, "controller": kind, **({"sliding_surface": described["surface"]}
+                                                    if "surface" in described else {})}  # fmt: skip
+    return dataclasses.replace(result, controller=law, extra=extra)
 
 
 def _solve_gains(
@@ -372,6 +384,11 @@ class ControlSettings:
     torque_limit: float | None = setting(
         None, "saturate the plate torque [N m]", lo=0, hi=10, open_lo=True, optional=True
     )
+    controller: str = setting(
+        "lqr", "orbital law on the gains: lqr; smc, smc-twisting (sliding mode on the LQR loop's"
+        " slow Floquet subspace: boundary layer, super-twisting); none (no torque)",
+        choices=ORBITAL,
+    )  # fmt: skip
     gains: str = setting(
         "sampled",
         "sampled: for the torque held over each control period, the law evaluated at the state"

@@ -16,7 +16,7 @@ def add_control(p: argparse.ArgumentParser, *, q_default: str = "1,1,1", rate: b
     from controllers.synthesis import ControlSettings
 
     g = p.add_argument_group("controller")
-    names = ["solver", "gamma", "fourier", "samples", "torque_limit", "gains"]
+    names = ["controller", "solver", "gamma", "fourier", "samples", "torque_limit", "gains"]
     add_options(g, ControlSettings, names + (["control_rate"] if rate else []))
     add_option(g, "--Q", q_default, "diagonal LQR state weight q1,q2,q3", kind=str)
 

@@ -207,21 +207,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_view(args: argparse.Namespace) -> int:
     """The closed loop in MuJoCo's interactive viewer, in real time.
 
-    Open the passive viewer (mujoco.viewer.launch_passive) on the robot under the transverse-LQR
+    Open the passive viewer (mujoco.viewer.launch_passive) on the robot under the chosen
     controller (--controller none: no torque), from the orbit or from rest; the planned orbit is
     drawn as the ball's path. Space pauses, backspace resets; close the window to end (or
     --duration). Needs a display: without one it says so and exits 2."""
     from butterfly_mj.studies.view import view_report
 
     params = params_from(args)
-    if args.controller == "lqr":
-        orbit, result = synthesize_from(args, params)
-        controller = result.controller
-    else:
-        orbit, controller = options.orbit_spec(args).plan(params), None
+    orbit, result = synthesize_from(args, params)  # --controller none: the orbit's coordinates
     dt = options.timestep_for(args, orbit)
-    report = view_report(params, orbit, controller, start=args.start, duration=args.duration,
-                         control_rate=args.control_rate, timestep=dt)  # fmt: skip
+    report = view_report(params, orbit, result.controller, start=args.start, name=args.controller,
+                         duration=args.duration, control_rate=args.control_rate,
+                         timestep=dt)  # fmt: skip
     return deliver(args, report)
 
 
@@ -307,8 +304,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     _engine_options(p, *episode, duration=10.0)
     add_outputs(p, log="write the per-state outcome: STEM.npz")
     p = command(sub, "view", cmd_view)
-    p.add_argument("--controller", choices=["lqr", "none"], default="lqr",
-                   help="lqr: the transverse LQR (default); none: no torque")  # fmt: skip
     p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
     add_option(p, "--duration", None, "stop after this simulated time [s] (default: when the"
                " window is closed)", lo=0, hi=1e6, open_lo=True)  # fmt: skip

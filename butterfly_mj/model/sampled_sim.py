@@ -32,6 +32,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from butterfly_mj.control import fresh, rows_of
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
 
@@ -95,6 +96,7 @@ def simulate_sampled(
     diverged = np.zeros(n, bool)
     end = np.full(n, k * control_period)
     live = np.arange(n)
+    controller = fresh(controller, n)
     for i in range(k + 1):
         xs = x[live]
         finite = np.all(np.isfinite(xs), axis=1)
@@ -104,7 +106,7 @@ def simulate_sampled(
             live, xs = live[finite], xs[finite]
         if not live.size:
             break
-        u = np.asarray(controller(xs), dtype=float).reshape(-1)
+        u = np.asarray(controller(xs, **rows_of(controller, live)), dtype=float).reshape(-1)
         if torque_limit is not None:
             u = np.clip(u, -torque_limit, torque_limit)
         fn, _ = contact_forces(exc, xs, u)

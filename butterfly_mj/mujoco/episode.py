@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from butterfly_mj.control import Controller, as_controller
+from butterfly_mj.control import Controller, as_controller, fresh
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Progress, to_jsonable
@@ -140,7 +140,7 @@ def run_episode(
         :mod:`butterfly_mj.mujoco.native`).
     """
     config = config or EpisodeConfig()
-    controller = as_controller(controller)
+    controller = fresh(as_controller(controller))  # a law with memory starts it cleared
     check_control_period(controller, config.control_rate)
     m, d = sim.model, sim.data
     dt = float(m.opt.timestep)

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from butterfly_mj.control import as_controller
+from butterfly_mj.control import as_controller, fresh, rows_of
 from butterfly_mj.io import Progress
 from butterfly_mj.mujoco.batch import BatchRunner
 from butterfly_mj.mujoco.episode import (
@@ -217,6 +217,7 @@ def run_sweep(
 
 def _run_chunk(params, model, controller, states, config, nthread, progress, perturbation):
     n = states.shape[0]
+    controller = fresh(controller, n)  # a law with memory: one per episode, cleared
     runner = BatchRunner(params, model, n, nthread)
     runner.set_states(states)
     dt = float(model.opt.timestep)
@@ -252,9 +253,9 @@ def _run_chunk(params, model, controller, states, config, nthread, progress, per
         if not alive.size:
             break
         if noise is None:  # one table lookup for the two
-            u, x_perp = controller.torque_and_transverse(x)
+            u, x_perp = controller.torque_and_transverse(x, **rows_of(controller, alive))
         else:
-            u = controller(x if noise is None else x + noise.at(k, alive))
+            u = controller(x + noise.at(k, alive), **rows_of(controller, alive))
             x_perp = controller.transverse(x)  # of the true state
         u = actuation.quantize(np.asarray(u, dtype=float).reshape(-1), alive)
         if limits is not None:

@@ -13,8 +13,8 @@ A spec names a base scenario and axes; the campaign is every combination of the 
     Q = "1,1,10"
     duration = 5.0         # and any other EpisodeConfig field
     start = "orbit"        # the start unless the axes set it: "orbit" (at phi0) or "rest"
-    controller = "lqr"     # the transverse LQR; "balance": the balancing LQR at
-    equilibrium = "waist"  # this equilibrium (a name or a ball angle), with start = "equilibrium"
+    controller = "lqr"     # the transverse LQR; "smc", "smc-twisting": sliding mode; "none";
+    equilibrium = "waist"  # "balance": the balancing LQR here, with start = "equilibrium"
 
     [[axes]]               # a grid: the product of its columns' values
     kind = "grid"
@@ -99,9 +99,11 @@ _BATCH_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS)
 _OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep",
                "controller", "equilibrium")  # fmt: skip
 
-#: The controllers a spec may name in ``[base] controller``: the transverse LQR (default) and
-#: the balancing LQR at ``[base] equilibrium`` (a name or a ball angle; start "equilibrium").
-CONTROLLERS = ("lqr", "balance")
+#: The controllers a spec may name in ``[base] controller``: the orbital laws on the transverse
+#: LQR's design (``lqr``, the default; ``smc``, ``smc-twisting``, sliding mode; ``none``, no
+#: torque; :mod:`controllers.orbital`) and the balancing LQR at ``[base] equilibrium`` (a name or
+#: a ball angle; start "equilibrium").
+CONTROLLERS = ("lqr", "smc", "smc-twisting", "none", "balance")
 _MAX_EPISODES = 10_000_000
 
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from butterfly_mj.control import fresh
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Progress, Report
@@ -95,7 +96,9 @@ DETECTOR_SIGMA_640 = 0.37e-3
 
 def sensing_controller(params, sim, controller, sensor: SensorSettings, camera: CameraModel,
                        config: EpisodeConfig):  # fmt: skip
-    """``controller`` behind the chosen sensor: (wrapped controller, rendered camera or None)."""
+    """``controller`` behind the chosen sensor: (wrapped controller, rendered camera or None);
+    a law with memory gets its own, cleared (:func:`~butterfly_mj.control.fresh`)."""
+    controller = fresh(controller)
     if sensor.sensor == "state":
         return controller, None
     from butterfly_mj.sensing.ekf import BallEKF

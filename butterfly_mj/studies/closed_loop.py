@@ -48,6 +48,11 @@ class ClosedLoopRun:
 
 
 def _continuous(params, controller, x0, duration, sample_rate) -> ClosedLoopRun:
+    if getattr(controller, "stateful", False):  # its memory steps once per control period
+        raise UserInputError(
+            "--controller smc-twisting: its memory advances once per control period, so it runs"
+            " as a digital loop only (--gains sampled, the default)"
+        )
     run = simulate_excessive(
         ExcessiveModel(params), x0, duration, torque=lambda t, x: controller(x), rtol=1e-10,
         atol=1e-12, sample_rate=sample_rate, stop_at_lift_off=True,

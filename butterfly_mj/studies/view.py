@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from butterfly_mj.control import fresh
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Report
 from butterfly_mj.model.params import RobotParams
@@ -38,9 +39,11 @@ def view_report(
     control_rate: float = 1000.0,
     duration: float | None = None,
     timestep: float | None = None,
+    name: str | None = None,
 ) -> Report:
     """Open the viewer on the closed loop (``controller`` None: the motor gives no torque)
-    and report what ran (:func:`butterfly_mj.mujoco.viewer.run_viewer`)."""
+    and report what ran (:func:`butterfly_mj.mujoco.viewer.run_viewer`); ``name``: the
+    controller's, for the summary (default lqr, or none without one)."""
     from butterfly_mj.mujoco.viewer import display_problem, run_viewer
 
     why = display_problem()
@@ -48,13 +51,13 @@ def view_report(
         raise UserInputError(f"display: {why}")
     sim = ButterflyMujoco.from_params(params, timestep=timestep)
     x0 = start_state(orbit, start)
-    law = controller if controller is not None else (lambda x: 0.0)
+    law = fresh(controller) if controller is not None else (lambda x: 0.0)
     summary: dict[str, Any] = run_viewer(
         sim, law, x0, control_rate=control_rate, path=orbit_path(sim, orbit),
         duration=duration,
     )  # fmt: skip
     summary.update(
-        controller="lqr" if controller is not None else "none",
+        controller=name or ("lqr" if controller is not None else "none"),
         start=start,
         engine_contact=sim.engine_contact,
         realtime_factor=summary["simulated_s"] / max(summary["wall_s"], 1e-9),
