@@ -39,7 +39,7 @@ REASONS = (None, "diverged", "slip", "lost_contact", "ball_fell")
 VERDICTS = ("attracted", "not_converged", "diverged", "slip", "lost_contact", "ball_fell")
 #: The per-episode metrics row (the campaign datasets' result columns, in this order).
 METRICS = ("verdict", "transverse_norm_final", "time_to_converge_s", "Fn_min_N", "slip_max",
-           "torque_peak_Nm", "end_time_s")  # fmt: skip
+           "torque_peak_Nm", "end_time_s", "torque_variation_per_s")  # fmt: skip
 
 
 def reason_code(reason: str | None) -> int:
@@ -61,6 +61,9 @@ class Outcome:
     slip_max : (n,) largest slip speed after settling [m/s] (NaN: not measured).
     torque_peak_Nm : (n,) largest |torque| commanded [N m] (NaN: none).
     end_time_s : (n,) when the episode ended [s].
+    torque_variation_per_s : (n,) total variation of the commanded torque over the judging
+        window, sum |u_k - u_(k-1)|, per second of it [N m / s]: the chattering of the law
+        (NaN if the episode ended early).
     """
 
     verdict: NDArray[np.str_]
@@ -70,6 +73,7 @@ class Outcome:
     slip_max: Array
     torque_peak_Nm: Array
     end_time_s: Array
+    torque_variation_per_s: Array
 
     def __len__(self) -> int:
         return int(self.verdict.size)
@@ -121,11 +125,14 @@ class OutcomeRecorder:
         self.control_period = control_period
         # The 1e-9 s keeps an instant on the window's edge inside it despite rounding of t.
         self.judge_from = end_s - judge_window_s - 1e-9
+        self.judge_window_s = judge_window_s
         self._worst = np.zeros(n)
         self._last_bad = np.zeros(n)
         self._fn_min = np.full(n, np.nan)
         self._slip_max = np.full(n, np.nan)
         self._torque_peak = np.full(n, np.nan)
+        self._variation = np.zeros(n)
+        self._last_torque = np.full(n, np.nan)
 
     def record(
         self,
@@ -173,6 +180,8 @@ class OutcomeRecorder:
         window = t >= self.judge_from
         if window.any():  # NaN propagates: no transverse coordinates, no attraction
             self._worst[index] = np.maximum(self._worst[index], norm[:, window].max(axis=1))
+        if torque is not None:
+            self._add_variation(index, t, block(torque))
         for values, into, reduce, only_settled in (
             (fn, self._fn_min, np.fmin, True),
             (slip, self._slip_max, np.fmax, True),
@@ -201,6 +210,17 @@ class OutcomeRecorder:
             self._slip_max[index] = np.fmax(self._slip_max[index], slip)
         if torque is not None:
             self._torque_peak[index] = np.fmax(self._torque_peak[index], np.abs(torque))
+            self._add_variation(index, np.array([t]), np.asarray(torque, float).reshape(-1, 1))
+
+    def _add_variation(self, index: Array, t: Array, torque: Array) -> None:
+        """Add |u_k - u_(k-1)| of the torques (m, k) at instants t (k,) to the window's total
+        variation, for steps whose both instants lie in the judging window."""
+        previous = np.concatenate([self._last_torque[index][:, None], torque[:, :-1]], axis=1)
+        inside = t - self.control_period >= self.judge_from
+        if inside.any():
+            step = np.abs(torque[:, inside] - previous[:, inside])
+            self._variation[index] += np.where(np.isfinite(step), step, 0.0).sum(axis=1)
+        self._last_torque[index] = torque[:, -1]
 
     def finish(self, reason: ArrayLike, end_time_s: ArrayLike) -> Outcome:
         """The :class:`Outcome`, from each episode's end code (:data:`REASONS` index, 0: ran to
@@ -219,4 +239,7 @@ class OutcomeRecorder:
             slip_max=self._slip_max.copy(),
             torque_peak_Nm=self._torque_peak.copy(),
             end_time_s=np.asarray(end_time_s, dtype=float).reshape(-1).copy(),
+            torque_variation_per_s=np.where(
+                finished, self._variation / max(self.judge_window_s, self.control_period), np.nan
+            ),
         )

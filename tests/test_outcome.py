@@ -55,3 +55,22 @@ def test_the_verdict_rule(norms, reason, verdict):
     assert set(out.counts()) >= set(r for r in REASONS if r)
     if verdict == "attracted":
         assert out.time_to_converge_s[0] == pytest.approx(0.5)  # last bad at 0, + one period
+
+
+def test_the_torque_variation_counts_the_judging_window_only():
+    """A torque alternating +-a every period inside the final 1 s window (and anything before
+    it) has total variation 2a per period there: 2a / h per second; a constant one has 0."""
+    t = np.arange(50) * 0.1  # end 5 s, window [4, 5): instants 4.0 ... 4.9
+    a = 0.3
+    wild = np.where(np.arange(50) % 2 == 0, a, -a)
+    wild[:40] = np.random.default_rng(1).normal(size=40)  # before the window: not counted
+    torque = np.stack([wild, np.full(50, 0.7)])
+    recorder = _recorder(2)
+    recorder.record([0, 1], t, np.zeros((2, 50)), torque=torque)
+    out = recorder.finish([0, 0], [5.0, 5.0])
+    # steps 4.0->4.1 ... 4.8->4.9 lie in the window: 9 steps of 2a, over its 1 s
+    assert out.torque_variation_per_s[0] == pytest.approx(9 * 2 * a)
+    assert out.torque_variation_per_s[1] == 0.0
+    early = _recorder(1)
+    early.record([0], t[:10], np.zeros((1, 10)), torque=torque[:1, :10])
+    assert np.isnan(early.finish([reason_code("slip")], [1.0]).torque_variation_per_s[0])

@@ -24,7 +24,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from butterfly_mj.runs.campaign_run import run_campaign
     from controllers.choice import design_for_spec
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, controller=args.controller)
     controller = design_for_spec(spec)
     out = args.out or Path("renders") / "campaigns" / spec.name
     with bar(args, spec.size, spec.name, unit="ep") as progress:
@@ -61,6 +61,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from butterfly_mj.runs.campaign import CONTROLLERS
+
     group = sub.add_parser("campaign", help="sweeps at scale: run, report and compare campaigns")
     campaign = group.add_subparsers(dest="campaign_command", required=True, metavar="SUBCOMMAND")
     p = command(campaign, "run", cmd_run, robot=False)  # the spec names the robot
@@ -72,6 +74,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="MuJoCo, or the analytic loop with unilateral contact")  # fmt: skip
     add_option(p, "--workers", None, "local processes (default: the CPUs)", lo=1, hi=512, kind=int)
     p.add_argument("--resume", action="store_true", help="skip the chunks already in --out")
+    p.add_argument("--controller", choices=CONTROLLERS, help="run it under this controller"
+                   " instead of [base] controller (the dataset's name gets -NAME)")  # fmt: skip
     add_outputs(p, plot=False)
     p = command(campaign, "report", cmd_report, robot=False)
     p.add_argument("dir", metavar="DIR", type=Path, help="a campaign's dataset folder")

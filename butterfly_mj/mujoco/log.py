@@ -139,6 +139,7 @@ class EpisodeLog:
             "cpu_s_per_sim_s": cpu / duration if duration > 0 else None,
             "slip_speed_max": row["slip_max"],
             "torque_peak_Nm": row["torque_peak_Nm"],
+            "torque_variation_per_s": row["torque_variation_per_s"],
             "ball_z_max_m": float(np.max(np.abs(self.ball_z))) if self.t.size else None,
         }
         return out

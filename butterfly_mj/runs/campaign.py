@@ -82,6 +82,7 @@ __all__ = [
     "Chunk",
     "load_spec",
     "spec_from_text",
+    "with_controller",
     "shipped_spec",
 ]
 
@@ -410,8 +411,39 @@ def _check_columns(spec: CampaignSpec, where: str) -> None:
         raise UserInputError(f"{where}: impulse.time without impulse.ball or impulse.plates")
 
 
-def load_spec(path: str | Path) -> CampaignSpec:
-    """Read a spec file, or a shipped spec by name (:data:`SPECS_DIR`)."""
+def with_controller(text: str, kind: str) -> str:
+    """The spec ``text`` with ``[base] controller = kind`` (replacing any) and its campaign's
+    name suffixed ``-kind``: the same episodes under another controller, a dataset of its own
+    whose manifest records the change (a line-based edit of the TOML, so the rest of the text,
+    its comments included, stays as written)."""
+    if kind not in CONTROLLERS:
+        raise UserInputError(
+            f"--controller: expected one of {', '.join(CONTROLLERS)}, got {kind!r}"
+        )
+    out, section = [], None
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped.startswith("["):
+            section = stripped
+            out.append(line)
+            if section == "[base]":
+                out.append(f'controller = "{kind}"')
+            continue
+        key = stripped.split("=", 1)[0].strip()
+        if section == "[base]" and key == "controller":
+            continue
+        if section == "[campaign]" and key == "name":
+            name = tomllib.loads(stripped)["name"]
+            line = f'name = "{name}-{kind}"'
+        out.append(line)
+    if "[base]" not in (line.strip() for line in out):
+        out += ["[base]", f'controller = "{kind}"']
+    return "\n".join(out) + "\n"
+
+
+def load_spec(path: str | Path, *, controller: str | None = None) -> CampaignSpec:
+    """Read a spec file, or a shipped spec by name (:data:`SPECS_DIR`); ``controller``: run
+    it under that controller instead (:func:`with_controller`)."""
     path = Path(path)
     if not path.exists() and (SPECS_DIR / f"{path}.toml").exists():
         path = SPECS_DIR / f"{path}.toml"
@@ -423,6 +455,9 @@ def load_spec(path: str | Path) -> CampaignSpec:
     except UnicodeDecodeError as exc:
         raise UserInputError(f"SPEC {path}: not UTF-8 text at byte {exc.start} (a spec is"
                              " TOML)") from None  # fmt: skip
+    if controller is not None:
+        spec_from_text(text, str(path))  # the spec as written must be valid first
+        text = with_controller(text, controller)
     return spec_from_text(text, str(path))
 
 

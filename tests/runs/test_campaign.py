@@ -325,3 +325,20 @@ def test_roa_runs_the_roa_report_campaign_with_the_decisions_of_one_batch(
     np.testing.assert_allclose(chunked.transverse_norm_final, whole.transverse_norm_final,
                                rtol=1e-9, equal_nan=True)  # fmt: skip
     assert chunked.sweep.physics_steps == whole.sweep.physics_steps
+
+
+def test_a_spec_under_another_controller_keeps_its_episodes():
+    from butterfly_mj.runs.campaign import load_spec
+
+    base = shipped_spec("robustness")
+    smc = load_spec("robustness", controller="smc")
+    assert smc.name == "robustness-smc" and smc.controller_kind == "smc"
+    assert smc.digest != base.digest
+    assert list(smc.rows) == list(base.rows)
+    for name in base.rows:
+        np.testing.assert_array_equal(smc.rows[name], base.rows[name])
+    np.testing.assert_array_equal(smc.seeds(), base.seeds())
+    twice = load_spec("balance-roa", controller="smc-twisting")  # replaces, not adds
+    assert twice.text.count("controller =") == 1 and twice.controller_kind == "smc-twisting"
+    with pytest.raises(UserInputError, match="--controller"):
+        load_spec("quick", controller="pid")
