@@ -45,7 +45,6 @@ True
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from typing import Any
@@ -58,6 +57,7 @@ from scipy.interpolate import CubicSpline
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.table import PeriodicTable
 from controllers.lqr import TransverseLQR
+from controllers.memory import PeriodMemory
 from controllers.transverse import TransverseModel
 
 __all__ = ["VARIANTS", "SlidingSurface", "SlidingModeController", "sliding_surface",
@@ -200,7 +200,7 @@ def sliding_surface(law: TransverseLQR, n: int = 4096) -> SlidingSurface:
 
 
 @dataclasses.dataclass
-class SlidingModeController(TransverseLQR):
+class SlidingModeController(PeriodMemory, TransverseLQR):
     """The transverse LQR's partial feedback linearisation with the sliding-mode transverse law
     (module docstring); the :class:`~butterfly_mj.control.Controller` members of the LQR.
 
@@ -240,11 +240,7 @@ class SlidingModeController(TransverseLQR):
         self._table = PeriodicTable(orbit.phi0, TWO_PI, np.column_stack([base, sigma, inv_g]))
         self._lambda = surface.exponent
         self._k = self.rate * self.layer
-        # The super-twisting integral w: one float for the single-simulation path, an array
-        # for batches; _w_now is the value the law reads during one call.
-        self._w_single = 0.0
-        self._memory = np.zeros(0)
-        self._w_now: Any = 0.0
+        self._reset_memory()  # the super-twisting integral w, read as self._now
 
     # the sliding-mode term of the law (TransverseLQR._law adds it to v)
     _reaches = True
@@ -254,7 +250,7 @@ class SlidingModeController(TransverseLQR):
         if self.variant == "smc":
             r = self._k * xp.clip(s / self.layer, -1.0, 1.0)
         else:
-            r = self.k1 * xp.sqrt(abs(s)) * s / (abs(s) + SIGN_SMOOTHING) - self._w_now
+            r = self.k1 * xp.sqrt(abs(s)) * s / (abs(s) + SIGN_SMOOTHING) - self._now
         return -(self._lambda * s + r) * row[21]
 
     def sliding_variable(self, states: ArrayLike) -> Array:
@@ -266,51 +262,13 @@ class SlidingModeController(TransverseLQR):
     # ------------------------------------------------------------------ super-twisting memory
     @property
     def stateful(self) -> bool:
-        """Whether the law has memory (super-twisting): a runner then gives each simulation its
-        own (:meth:`fresh`, ``rows=``)."""
+        """Whether the law has memory (super-twisting's w)."""
         return self.variant == "smc-twisting"
 
-    def fresh(self, n: int = 1) -> SlidingModeController:
-        """A copy with its memory at zero for ``n`` simulations (the gains' tables shared)."""
-        other = copy.copy(self)
-        other._w_single, other._memory, other._w_now = 0.0, np.zeros(n), 0.0
-        return other
-
-    def _decrement(self, s: Any) -> Any:
-        """The change of w over one control period: -k2 sgn(s) h."""
-        return -self.k2 * (self.hold_period or 1e-3) * s / (abs(s) + SIGN_SMOOTHING)
-
-    def torque_from_floats(self, theta: float, phi: float, dtheta: float, dphi: float) -> float:
-        if not self.stateful:
-            return super().torque_from_floats(theta, phi, dtheta, dphi)
-        self._w_now = self._w_single
-        u = super().torque_from_floats(theta, phi, dtheta, dphi)
-        row = self._table.row(phi)
-        y, dy, z = theta - row[0] - phi, dtheta - row[1] * dphi, dphi - row[3]
-        self._w_single += self._decrement(row[18] * y + row[19] * dy + row[20] * z)
-        self._w_now = 0.0
-        return u
-
-    def __call__(self, state: ArrayLike, rows: Any = None) -> Array | float:
-        x = np.asarray(state, dtype=float)
-        if x.shape == (4,):
-            return self.torque_from_floats(*x.tolist())
-        return self.torque_and_transverse(x, rows)[0]
-
-    def torque_and_transverse(self, states: ArrayLike, rows: Any = None) -> tuple[Array, Array]:
-        """Torques (n,) and x_perp (n, 3) of states (n, 4); ``rows`` (n,): which of the
-        simulations of :meth:`fresh` they are (default: the first n)."""
-        x = np.asarray(states, dtype=float)
-        if not self.stateful:
-            return super().torque_and_transverse(x)
-        index = np.arange(x.shape[0]) if rows is None else np.asarray(rows)
-        if index.size and index.max() >= self._memory.size:
-            raise ValueError(f"smc-twisting: row {index.max()} beyond its memory: fresh(n) first")
-        self._w_now = self._memory[index]
-        u, x_perp = super().torque_and_transverse(x)
-        self._memory[index] += self._decrement(self.sliding_variable(x))
-        self._w_now = 0.0
-        return u, x_perp
+    def _after(self, memory: Array, states: Array) -> Array:
+        """w after one control period: w - k2 sgn(s) h."""
+        s = self.sliding_variable(states)
+        return memory - self.k2 * (self.hold_period or 1e-3) * s / (np.abs(s) + SIGN_SMOOTHING)
 
     def describe(self) -> dict[str, Any]:
         gains = {"rate_per_s": self.rate, "layer": self.layer} if self.variant == "smc" else {

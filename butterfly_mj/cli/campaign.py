@@ -60,6 +60,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return deliver(args, compare_report(args.dir_a, args.dir_b))
 
 
+def cmd_versus(args: argparse.Namespace) -> int:
+    """Controllers compared on the same episodes (campaign run SPEC --controller NAME).
+
+    Per axis value each controller's survival, median final transverse norm, median torque
+    total variation per second (chattering) and median peak torque; the survival winner per
+    axis; a figure per axis (--plot)."""
+    from butterfly_mj.runs.campaign_report import versus_report
+
+    return deliver(args, versus_report(args.dirs))
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.runs.campaign import CONTROLLERS
 
@@ -84,3 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("dir_a", metavar="DIR_A", type=Path, help="a campaign's dataset folder")
     p.add_argument("dir_b", metavar="DIR_B", type=Path, help="another, of the same episodes")
     add_outputs(p, plot=False)
+    p = command(campaign, "versus", cmd_versus, robot=False)
+    help = "datasets of one spec under other controllers"
+    p.add_argument("dirs", metavar="DIR", type=Path, nargs="+", help=help)
+    add_outputs(p)

@@ -90,10 +90,15 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
     sensing_from(args)  # validated before the gains are designed
     params, config, orbit, ctrl = _setup(args)
+    if args.task == "swingup":
+        from controllers.swingup import swing_up
+
+        ctrl = swing_up(ctrl)
     with Outputs() as out:
         with bar(args, config.duration * config.control_rate, "episode") as progress:
             report = episode_report(
-                params, orbit, ctrl, config, start=args.start, progress=progress.update,
+                params, orbit, ctrl, config, start=args.start, task=args.task,
+                progress=progress.update,
                 metadata={"gains_source": ctrl.source}, timestep=options.timestep_for(args, orbit),
                 **sensing_from(args, out),
             )  # fmt: skip
@@ -265,6 +270,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from butterfly_mj.mujoco.episode import EpisodeConfig
     from butterfly_mj.planning.presets import OrbitSpec
     from butterfly_mj.runs.balance import BALANCE_TOL, BalanceSettings
+    from butterfly_mj.runs.episode import TASKS
     from butterfly_mj.sensing.robot_log import LogReading
     from butterfly_mj.studies.fit import FitSettings
     from butterfly_mj.studies.replay import ReplaySettings
@@ -282,7 +288,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     options.add_timestep(p)
     add_outputs(p)
     p = command(sub, "episode", cmd_episode)
-    p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
+    p.add_argument("--task", choices=TASKS, default="orbit", help="orbit: hold it (default);"
+                   " swingup: from rest, pump the orbit's integral, then the LQR")  # fmt: skip
+    p.add_argument("--start", choices=["orbit", "rest"], help="default orbit; rest for swingup")
     add_sensing(p)
     _engine_options(p)
     add_outputs(p, plot=False, log="write the per-step log: STEM.npz and STEM.meta.json")

@@ -102,9 +102,10 @@ _OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "times
 
 #: The controllers a spec may name in ``[base] controller``: the orbital laws on the transverse
 #: LQR's design (``lqr``, the default; ``smc``, ``smc-twisting``, sliding mode; ``none``, no
-#: torque; :mod:`controllers.orbital`) and the balancing LQR at ``[base] equilibrium`` (a name or
-#: a ball angle; start "equilibrium").
-CONTROLLERS = ("lqr", "smc", "smc-twisting", "none", "balance")
+#: torque; :mod:`controllers.orbital`), the swing-up from rest to the orbit (``swingup``,
+#: :mod:`controllers.swingup`) and the balancing LQR at ``[base] equilibrium`` (a name or a ball
+#: angle; start "equilibrium").
+CONTROLLERS = ("lqr", "smc", "smc-twisting", "none", "swingup", "balance")
 _MAX_EPISODES = 10_000_000
 
 

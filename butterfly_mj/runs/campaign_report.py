@@ -18,10 +18,24 @@ from butterfly_mj.mujoco.termination import VERDICTS
 from butterfly_mj.runs.campaign import START_COLUMNS, spec_from_text
 from butterfly_mj.runs.campaign_run import read_dataset
 
-__all__ = ["survival_table", "campaign_report", "compare_report", "MAX_VALUES", "BINS"]
+__all__ = ["survival_table", "campaign_report", "compare_report", "versus_report", "MAX_VALUES",
+           "BINS", "VERSUS_METRICS"]  # fmt: skip
 
 MAX_VALUES = 12
 BINS = 6
+
+
+def _groups(values: np.ndarray, binned: bool) -> list[tuple[dict[str, float], np.ndarray]]:
+    """(key, selection) per value of an axis column, or per equal-count bin (``binned``, or
+    more than :data:`MAX_VALUES` distinct values)."""
+    distinct = np.unique(values)
+    if distinct.size <= MAX_VALUES and not binned:
+        return [({"value": float(v)}, values == v) for v in distinct]
+    bins = min(BINS, distinct.size)
+    edges = np.quantile(values, np.linspace(0, 1, bins + 1))
+    which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1)
+    return [({"low": float(edges[b]), "high": float(edges[b + 1])}, which == b)
+            for b in range(bins)]  # fmt: skip
 
 
 def survival_table(
@@ -29,17 +43,8 @@ def survival_table(
 ) -> list[dict[str, Any]]:
     """Rows ``{value | low, high, n, attracted_fraction}`` of one axis column (``binned``: in
     equal-count bins, as for a random column)."""
-    distinct = np.unique(values)
-    if distinct.size <= MAX_VALUES and not binned:
-        groups = [({"value": float(v)}, values == v) for v in distinct]
-    else:
-        bins = min(BINS, distinct.size)
-        edges = np.quantile(values, np.linspace(0, 1, bins + 1))
-        which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1)
-        groups = [({"low": float(edges[b]), "high": float(edges[b + 1])}, which == b)
-                  for b in range(bins)]  # fmt: skip
     return [{**key, "n": int(sel.sum()), "attracted_fraction": float(attracted[sel].mean())}
-            for key, sel in groups if sel.any()]  # fmt: skip
+            for key, sel in _groups(values, binned) if sel.any()]  # fmt: skip
 
 
 def _plot_survival(tables: dict[str, list[dict]], counts: dict[str, int]):
@@ -155,3 +160,100 @@ def compare_report(first: str | Path, second: str | Path) -> Report:
         "disagreeing_episodes": a["episode"][~same_attracted][:100].tolist(),
     }
     return Report("campaign compare", summary)
+
+
+#: What :func:`versus_report` compares per controller, each a median over the group's episodes
+#: (the attracted fraction is a mean): survival, the final transverse norm, the chattering
+#: (the torque's total variation per second over the judging window) and the peak torque.
+VERSUS_METRICS = ("attracted_fraction", "transverse_norm_final", "torque_variation_per_s",
+                  "torque_peak_Nm")  # fmt: skip
+
+
+def _median(values: np.ndarray) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if finite.size else None
+
+
+def _versus_row(columns: dict[str, np.ndarray], sel: np.ndarray) -> dict[str, Any]:
+    attracted = columns["verdict"][sel] == "attracted"
+    row: dict[str, Any] = {"n": int(sel.sum()), "attracted_fraction": float(np.mean(attracted))}
+    row.update({name: _median(columns[name][sel]) for name in VERSUS_METRICS[1:]})
+    return row
+
+
+def versus_report(dirs: list[str | Path]) -> Report:
+    """Controllers compared on the same episodes: datasets of one spec run under different
+    controllers (``campaign run SPEC --controller NAME``). Per axis column and value (or bin),
+    each controller's :data:`VERSUS_METRICS`; which controller survives most per axis; a
+    figure per axis.
+
+    Raises
+    ------
+    UserInputError
+        With fewer than two datasets, two of one controller, or datasets of other episodes.
+    """
+    if len(dirs) < 2:
+        raise UserInputError("DIR: give two or more datasets of one spec under other controllers")
+    sets = [read_dataset(d) for d in dirs]
+    specs = [spec_from_text(m["spec"], m["name"]) for m, _ in sets]
+    names = [spec.controller_kind for spec in specs]
+    if len(set(names)) < len(names):
+        raise UserInputError(f"DIR: two datasets of one controller ({', '.join(names)})")
+    first = sets[0][1]
+    for (_, columns), where in zip(sets[1:], dirs[1:], strict=True):
+        same = [np.array_equal(columns[k], first[k]) for k in ("episode", *specs[0].rows)]
+        if not all(same):
+            raise UserInputError(f"DIR {where}: holds other episodes than {dirs[0]}")
+    randoms = specs[0].random_columns
+    by_axis: dict[str, list[dict[str, Any]]] = {}
+    winners: dict[str, str] = {}
+    for axis in specs[0].rows:
+        groups = [(key, sel) for key, sel in _groups(first[axis], axis in randoms) if sel.any()]
+        by_axis[axis] = [
+            {**key, **{name: _versus_row(c, sel) for name, (_, c) in zip(names, sets, strict=True)}}
+            for key, sel in groups
+        ]
+        mean = {n: np.mean([r[n]["attracted_fraction"] for r in by_axis[axis]]) for n in names}
+        best = max(mean.values())
+        winners[axis] = " = ".join(n for n in names if mean[n] >= best - 1e-12)
+    summary = {
+        "controllers": names,
+        "episodes": int(first["episode"].size),
+        "overall": {
+            n: _versus_row(c, np.ones(c["episode"].size, bool))
+            for n, (_, c) in zip(names, sets, strict=True)
+        },  # fmt: skip
+        "survival_winner_by_axis": winners,
+        "by_axis": by_axis,
+        "datasets": {
+            n: {"dir": str(d), "name": m["name"], "spec_sha256": m["spec_sha256"]}
+            for n, d, (m, _) in zip(names, dirs, sets, strict=True)
+        },  # fmt: skip
+    }
+    figures = {f"versus_{axis.replace('.', '_')}.png": _versus_figure(axis, rows, names)
+               for axis, rows in by_axis.items()}  # fmt: skip
+    return Report("campaign versus", summary, figures)
+
+
+def _versus_figure(axis: str, rows: list[dict[str, Any]], names: list[str]):
+    """A deferred figure: the four metrics against the axis, one line per controller."""
+
+    def draw():
+        import matplotlib.pyplot as plt
+
+        x = [r.get("value", 0.5 * (r.get("low", 0.0) + r.get("high", 0.0))) for r in rows]
+        fig, axes = plt.subplots(1, 4, figsize=(14, 3.3), constrained_layout=True)
+        labels = ("attracted fraction", "median |x_perp| final", "median torque TV [N m/s]",
+                  "median peak torque [N m]")  # fmt: skip
+        for ax, metric, label in zip(axes, VERSUS_METRICS, labels, strict=True):
+            for name in names:
+                y = [np.nan if r[name][metric] is None else r[name][metric] for r in rows]
+                ax.plot(x, y, "o-", label=name)
+            ax.set(xlabel=axis, ylabel=label)
+            if metric != "attracted_fraction":
+                ax.set_yscale("log")
+        axes[0].set_ylim(-0.02, 1.02)
+        axes[0].legend()
+        return fig
+
+    return draw

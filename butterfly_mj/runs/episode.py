@@ -43,6 +43,7 @@ __all__ = [
     "run_mujoco_episode",
     "episode_report",
     "orbit_metadata",
+    "TASKS",
 ]
 
 SENSORS = ("state", "camera", "camera-model")
@@ -220,8 +221,26 @@ def run_mujoco_episode(
     return summary, log
 
 
-def episode_report(params, orbit, controller, config: EpisodeConfig, **kwargs: Any) -> Report:
+#: The episode's tasks: hold the orbit (from it or from rest), or swing up from rest to it
+#: (the caller passes the swing-up law, :class:`controllers.swingup.SwingUp`).
+TASKS = ("orbit", "swingup")
+
+
+def episode_report(params, orbit, controller, config: EpisodeConfig, *, task: str = "orbit",
+                   start: str | None = None, **kwargs: Any) -> Report:  # fmt: skip
     """The ``butterfly-mj episode`` report (``kwargs`` of :func:`run_mujoco_episode`); its log
-    writer saves the episode log."""
-    summary, log = run_mujoco_episode(params, orbit, controller, config, **kwargs)
+    writer saves the episode log. ``start`` defaults to ``orbit``, and to ``rest`` for the
+    ``swingup`` task, whose summary adds ``capture_time_s`` (the switch to the LQR, by the law's
+    own rule ``controller.captures`` on the logged states; None: never) and
+    ``peak_torque_Nm``."""
+    if task not in TASKS:
+        raise UserInputError(f"--task: expected one of {', '.join(TASKS)}, got {task!r}")
+    if task == "swingup" and start == "orbit":
+        raise UserInputError("--task swingup: it starts at rest (--start rest), got --start orbit")
+    start = start or ("rest" if task == "swingup" else "orbit")
+    summary, log = run_mujoco_episode(params, orbit, controller, config, start=start, **kwargs)
+    if task == "swingup":
+        hit = np.flatnonzero(controller.captures(log.state))
+        summary.update(task=task, capture_time_s=float(log.t[hit[0]]) if hit.size else None,
+                       peak_torque_Nm=summary["torque_peak_Nm"])  # fmt: skip
     return Report(f"episode --start {summary['start']}", summary, {}, log.save_to)

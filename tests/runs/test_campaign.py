@@ -342,3 +342,37 @@ def test_a_spec_under_another_controller_keeps_its_episodes():
     assert twice.text.count("controller =") == 1 and twice.controller_kind == "smc-twisting"
     with pytest.raises(UserInputError, match="--controller"):
         load_spec("quick", controller="pid")
+
+
+def test_versus_compares_controllers_on_the_same_episodes(small, controller, tmp_path, capsys):
+    """The LQR against no torque on the same episodes: the passive robot's torque (peak and
+    variation) is exactly zero and it survives no more often; other episodes are refused."""
+    from butterfly_mj.runs.campaign import with_controller
+    from butterfly_mj.runs.campaign_report import versus_report
+    from controllers.orbital import Passive
+
+    run_campaign(small, controller, tmp_path / "lqr", workers=1)
+    passive = spec_from_text(with_controller(SMALL, "none"), "small-none")
+    run_campaign(passive, Passive(controller), tmp_path / "none", workers=1)
+    report = versus_report([tmp_path / "lqr", tmp_path / "none"])
+    s = report.summary
+    assert s["controllers"] == ["lqr", "none"] and s["episodes"] == small.size
+    assert s["overall"]["none"]["torque_peak_Nm"] == 0.0
+    assert s["overall"]["lqr"]["torque_peak_Nm"] > 0.0
+    for rows in s["by_axis"].values():
+        assert sum(r["lqr"]["n"] for r in rows) == small.size
+        for r in rows:
+            assert r["none"]["attracted_fraction"] <= r["lqr"]["attracted_fraction"]
+    assert set(report.figures) == {"versus_scale_m.png", "versus_orbit_phi.png",
+                                   "versus_noise_phi.png", "versus_torque_limit.png"}  # fmt: skip
+    with pytest.raises(UserInputError, match="one controller"):
+        versus_report([tmp_path / "lqr", tmp_path / "lqr"])
+    other = spec_from_text(SMALL.replace("seed = 11", "seed = 12"), "other")
+    run_campaign(other, controller, tmp_path / "other", workers=1)
+    passive_other = tmp_path / "none-other"
+    run_campaign(spec_from_text(with_controller(other.text, "none"), "o"), Passive(controller),
+                 passive_other, workers=1)  # fmt: skip
+    with pytest.raises(UserInputError, match="other episodes"):
+        versus_report([tmp_path / "lqr", passive_other])
+    assert main(["campaign", "versus", str(tmp_path / "lqr"), "--no-progress"]) == 2
+    assert "two or more" in capsys.readouterr().err
