@@ -55,6 +55,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
 from butterfly_mj.model.table import PeriodicTable
 from controllers.lqr import TransverseLQR
 from controllers.memory import PeriodMemory
@@ -217,19 +218,14 @@ class SlidingModeController(PeriodMemory, TransverseLQR):
     """
 
     surface: SlidingSurface | None = None
-    variant: str = "smc"
-    rate: float = 20.0
-    layer: float = 0.01
-    k1: float = 2.0
-    k2: float = 2.0
+    variant: str = setting("smc", "reaching law", choices=VARIANTS, flag="variant")
+    rate: float = setting(20.0, "boundary-layer rate [1/s]", lo=0, open_lo=True, flag="rate")
+    layer: float = setting(0.01, "boundary-layer half-width", lo=0, open_lo=True, flag="layer")
+    k1: float = setting(2.0, "super-twisting k1", lo=0, open_lo=True, flag="k1")
+    k2: float = setting(2.0, "super-twisting k2", lo=0, open_lo=True, flag="k2")
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise UserInputError(f"variant: expected smc or smc-twisting, got {self.variant!r}")
-        for name in ("rate", "layer", "k1", "k2"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise UserInputError(f"{name}: must be positive, got {value!r}")
+        check(self)
         super().__post_init__()
         surface = self.surface
         orbit = self.orbit

@@ -32,13 +32,13 @@ True
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.errors import UserInputError
+from butterfly_mj.fields import check, setting
 from controllers.lqr import TransverseLQR
 from controllers.memory import PeriodMemory
 from controllers.transverse import TransverseModel
@@ -62,16 +62,13 @@ class SwingUp(PeriodMemory, TransverseLQR):
         The switch's bound on |x_perp|.
     """
 
-    k_p: float = 100.0
-    k_d: float = 20.0
-    k_e: float = 50.0
-    capture_norm: float = 0.1
+    k_p: float = setting(100.0, "PD on y: k_p [1/s^2]", lo=0, open_lo=True, flag="k_p")
+    k_d: float = setting(20.0, "PD on y: k_d [1/s]", lo=0, open_lo=True, flag="k_d")
+    k_e: float = setting(50.0, "pumping gain", lo=0, open_lo=True, flag="k_e")
+    capture_norm: float = setting(0.1, "switch bound", lo=0, open_lo=True, flag="capture_norm")
 
     def __post_init__(self) -> None:
-        for name in ("k_p", "k_d", "k_e", "capture_norm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise UserInputError(f"{name}: must be positive, got {value!r}")
+        check(self)
         super().__post_init__()
         phi = self.orbit.phi0 + np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)
         b3 = TransverseModel(self.orbit).linearization(phi)[1][:, 2]

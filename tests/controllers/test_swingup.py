@@ -22,7 +22,7 @@ def test_the_pumping_raises_the_integral_toward_the_orbit(controller, designed, 
     captured = np.flatnonzero(law.captures(x))
     assert captured.size, "never switched in 3 s"
     k = captured[0]
-    assert integral[0] == pytest.approx(-designed.phidot(np.array(0.0)) ** 2)
+    assert integral[0] == pytest.approx(-(designed.phidot(np.array(0.0)) ** 2))
     assert abs(integral[k]) < 0.25 * abs(integral[0])  # pumped most of the way up
     # and the analytic loop then settles on the orbit under the LQR
     assert np.linalg.norm(controller.transverse(x[-1:])) < 0.01

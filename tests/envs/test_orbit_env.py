@@ -226,3 +226,23 @@ def test_bad_steps_and_resets_are_refused():
     assert truncated
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(1))
+
+
+def test_the_swing_up_environment_starts_at_rest_and_the_swing_up_law_solves_it():
+    """ButterflySwingUp-v0 starts every episode at rest; the package's swing-up law, as a
+    policy, ends it attracted (the environment's verdict, from its own termination rule)."""
+    from butterfly_mj.envs.policies import state_from_observation
+    from controllers.swingup import swing_up
+
+    env = gym.make("ButterflySwingUp-v0", duration=10.0)
+    task = env.unwrapped.task
+    law = swing_up(task.law).fresh()
+    obs, info = env.reset(seed=3)
+    assert np.allclose(state_from_observation(task, obs), 0.0)
+    while True:
+        action = np.array([law(state_from_observation(task, obs))], dtype=np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    assert info["verdict"] == "attracted"
