@@ -32,9 +32,10 @@ from scipy.linalg import solve_discrete_are
 from scipy.signal import cont2discrete
 
 from butterfly_mj.errors import UserInputError
-from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.equilibria import Equilibrium, equilibrium, linearize
 from butterfly_mj.model.params import RobotParams
+from butterfly_mj.model.sampled_sim import simulate_sampled
 
 __all__ = ["BALANCE_Q", "BALANCE_R", "BalanceLQR", "design_balance", "VELOCITY_TIME_S"]
 
@@ -168,7 +169,6 @@ class BalanceLQR:
         """
         params = params or self.params
         model = GeneralizedModel(params)
-        excessive = ExcessiveModel(params, model.geometry)
         rng = np.random.default_rng(seed)
         directions = rng.standard_normal((samples, 4))
         L = np.linalg.cholesky(np.linalg.inv(self.P))  # V(L w) = |w|^2
@@ -180,12 +180,13 @@ class BalanceLQR:
             nonlocal tried
             tried += 1
             x = self.equilibrium.state + math.sqrt(level) * (shells * unit) @ L.T
-            u = np.atleast_1d(self(x))
-            fn, _ = contact_forces(excessive, x, u)
-            if np.any(fn <= 0.0):
+            # one held period of the nonlinear loop (classical RK4, 4 substeps); a state whose
+            # F_n is negative at the start is stopped there
+            run = simulate_sampled(model, self, x, self.hold_period, substeps=4,
+                                   control_period=self.hold_period)  # fmt: skip
+            if run.lost_contact.any():
                 return False
-            x_next = _held_step(model, x, u, self.hold_period)
-            return bool(np.all(self.lyapunov(x_next) < self.lyapunov(x)))
+            return bool(np.all(self.lyapunov(run.states[:, 1]) < self.lyapunov(x)))
 
         lo, hi = 0.0, 1.0
         while holds(hi) and hi < 1e6:
@@ -210,22 +211,6 @@ class BalanceLQR:
             "samples": samples,
             "levels_tried": tried,
         }
-
-
-def _held_step(model: GeneralizedModel, x: Array, u: Array, h: float, substeps: int = 4) -> Array:
-    """The state after one held period (classical Runge-Kutta, ``substeps`` steps)."""
-    dt = h / substeps
-
-    def f(s: Array) -> Array:
-        return np.concatenate([s[..., 2:], model.accelerations(s, u)], axis=-1)
-
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
 
 
 def discretize(A: Array, B: Array, h: float) -> tuple[Array, Array]:

@@ -147,9 +147,10 @@ class TransverseLQR:
                                                  xp)  # fmt: skip
         P1 = a_th - d2 * dphi * dphi - d1 * a_ph
         K1 = b_th - d1 * b_ph
-        v = k_y * (theta - th_off - phi) + k_dy * (dtheta - d1 * dphi) + k_z * (dphi - v_star)
+        y, dy, z = theta - th_off - phi, dtheta - d1 * dphi, dphi - v_star  # x_perp
+        v = k_y * y + k_dy * dy + k_z * z
         if self._reaches:
-            v = v + self._reaching(row, theta - th_off - phi, dtheta - d1 * dphi, dphi - v_star, xp)
+            v = v + self._reaching(row, y, dy, z, xp)
         u = (v - P1) / K1
         return u, a_th + b_th * u, a_ph + b_ph * u
 

@@ -149,8 +149,8 @@ def sliding_surface(law: TransverseLQR, n: int = 4096) -> SlidingSurface:
     Raises
     ------
     UserInputError
-        If the closed loop has no real multiplier inside the unit circle, or sigma' B comes
-        near zero (the input cannot move s there).
+        If the closed loop has no real positive multiplier, or sigma' B changes sign along the
+        orbit (the input cannot move s where it vanishes).
     """
     orbit = law.orbit
     matrix, model = _closed_loop(law)

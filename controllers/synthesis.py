@@ -239,9 +239,10 @@ def stabilize(
     if kind == "lqr":
         return result
     law = orbital_controller(result.controller, kind)
-    described = law.describe()
-    extra = {**result.extra, "controller": kind, **({"sliding_surface": described["surface"]}
-                                                    if "surface" in described else {})}  # fmt: skip
+    extra = {**result.extra, "controller": kind}
+    surface = getattr(law, "surface", None)  # the sliding-mode laws' Floquet evidence
+    if surface is not None:
+        extra["sliding_surface"] = surface.describe()
     return dataclasses.replace(result, controller=law, extra=extra)
 
 

@@ -49,7 +49,8 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.dynamics import ROLLING_SIGN_SCALE, GeneralizedModel
 from butterfly_mj.model.params import RobotParams
 
-__all__ = ["NAMED_EQUILIBRIA", "Equilibrium", "equilibrium", "equilibrium_family", "linearize"]
+__all__ = ["NAMED_EQUILIBRIA", "Equilibrium", "equilibrium", "equilibrium_family",
+           "equilibrium_phi", "linearize"]  # fmt: skip
 
 Array = NDArray[np.float64]
 
@@ -104,7 +105,9 @@ class Equilibrium:
         }
 
 
-def _phi_of(where: str | float) -> float:
+def equilibrium_phi(where: str | float) -> float:
+    """The ball angle [rad] of ``where``: a name of :data:`NAMED_EQUILIBRIA` or a finite angle
+    (a number or its text); anything else is refused, naming ``--equilibrium``."""
     if isinstance(where, str):
         if where in NAMED_EQUILIBRIA:
             return NAMED_EQUILIBRIA[where]
@@ -174,7 +177,7 @@ def equilibrium(params: RobotParams, where: str | float = "waist") -> Equilibriu
     UserInputError
         If ``where`` is neither.
     """
-    phi = _phi_of(where)
+    phi = equilibrium_phi(where)
     model = GeneralizedModel(params)
     tx, ty = model.geometry.evaluate(np.array(phi)).tau.tolist()
     theta = math.atan2(-ty, tx)

@@ -21,7 +21,7 @@ import numpy as np
 
 from butterfly_mj.fields import check, setting
 from butterfly_mj.io import Progress, Report
-from butterfly_mj.model.equilibria import NAMED_EQUILIBRIA
+from butterfly_mj.model.equilibria import NAMED_EQUILIBRIA, equilibrium_phi
 from butterfly_mj.mujoco.episode import EpisodeConfig
 
 __all__ = ["BalanceSettings", "balance_report", "BALANCE_TOL"]
@@ -31,9 +31,7 @@ BALANCE_TOL = 0.005
 
 
 def _equilibrium_name(text: str) -> str:
-    from butterfly_mj.model.equilibria import _phi_of
-
-    _phi_of(text)  # refuses anything but a name or a finite angle, naming the option
+    equilibrium_phi(text)  # refuses anything but a name or a finite angle, naming the option
     return text
 
 
