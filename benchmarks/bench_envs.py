@@ -2,9 +2,11 @@
 
 Every path holds the designed orbit from its start with the transverse LQR (the plain episode:
 ``run_episode``; the environments: ``residual=True`` and a zero action, so the LQR runs inside
-them as in the episode), 1 kHz control. Interleaved A B C D E, A B C D E, ... so that a drift
-of the shared machine's speed hits all alike; each figure is the best wall time of the repeats
-(the vectorised environment runs MuJoCo on every core, so CPU time would not compare).
+them as in the episode), 1 kHz control, every path at the time step ``--timestep auto`` gives
+the orbit (1 ms: one physics step per control period). Interleaved A B C D E, A B C D E, ... so
+that a drift of the shared machine's speed hits all alike; each figure is the best wall time of
+the repeats (the vectorised environment runs MuJoCo on every core, so CPU time would not
+compare).
 """
 
 from __future__ import annotations
@@ -26,9 +28,11 @@ def _plain_episode() -> float:
     from butterfly_mj.envs.task import orbit_task
     from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
     from butterfly_mj.mujoco.runtime import ButterflyMujoco
+    from butterfly_mj.runs.timestep import resolve
 
     task = orbit_task()
-    sim = ButterflyMujoco.from_params(task.params, torque_limit=task.torque_max)
+    sim = ButterflyMujoco.from_params(task.params, timestep=resolve("auto", task.orbit),
+                                      torque_limit=task.torque_max)  # fmt: skip
     x0 = task.orbit.state(np.array(task.orbit.phi0))
     start = time.perf_counter()
     run_episode(sim, task.law, x0, EpisodeConfig(duration=SINGLE_STEPS / 1000.0))

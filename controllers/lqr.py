@@ -49,12 +49,6 @@ TABLE_COLUMNS = (
 )  # fmt: skip
 
 
-def _columns(table: Array) -> Array:
-    """The table's columns first, ``(k, ...)`` of ``(..., k)``: a transposed view for one axis
-    of points (``np.moveaxis``'s argument handling cost 25 us a call on the sweeps' hot path)."""
-    return table.T if table.ndim == 2 else np.moveaxis(table, -1, 0)
-
-
 @dataclasses.dataclass
 class TransverseLQR:
     """Transverse feedback with gains K(phi) along an orbit.
@@ -107,23 +101,23 @@ class TransverseLQR:
         # One lookup table in phi; its float fast path (PeriodicTable.row) serves one state.
         self._table = PeriodicTable(orbit.phi0, TWO_PI, table)
 
-    def _lookup(self, phi: Array) -> Array:
-        return self._table(phi)
+    def _columns(self, phi: Array) -> Array:
+        """The table at ``phi`` (shape S), columns first: ``(k,) + S`` (contiguous rows for one
+        axis of points, where the batched law runs)."""
+        if phi.ndim == 1:
+            return self._table.columns(phi)
+        return np.moveaxis(self._table(phi), -1, 0)
 
     def transverse(self, state: ArrayLike) -> Array:
         """x_perp = (y, y', z) of states ``(..., 4)``."""
         x = np.asarray(state, dtype=float)
-        t = self._lookup(x[..., 1])
-        return self._transverse(x, t)
+        return self._transverse(x, self._columns(x[..., 1]))
 
     @staticmethod
     def _transverse(x: Array, t: Array) -> Array:
+        """x_perp ``(..., 3)`` of states ``(..., 4)`` and their table columns ``(k, ...)``."""
         return np.stack(
-            [
-                x[..., 0] - t[..., 0] - x[..., 1],
-                x[..., 2] - t[..., 1] * x[..., 3],
-                x[..., 3] - t[..., 3],
-            ],
+            [x[..., 0] - t[0] - x[..., 1], x[..., 2] - t[1] * x[..., 3], x[..., 3] - t[3]],
             axis=-1,
         )
 
@@ -137,7 +131,7 @@ class TransverseLQR:
 
     def gains_at(self, phi: ArrayLike) -> Array:
         """K(phi) = (k_y, k_dy, k_z) as tabulated, shape ``S + (3,)``."""
-        return self._lookup(np.asarray(phi, dtype=float))[..., 4:7]
+        return self._table(np.asarray(phi, dtype=float))[..., 4:7]
 
     def _law(self, row: Any, theta: Any, phi: Any, dtheta: Any, dphi: Any, xp) -> tuple:
         """The control law u = (v - P1) / K1 with v = K x_perp, for one table row of floats or
@@ -192,10 +186,10 @@ class TransverseLQR:
         if x.shape == (4,):
             return self.torque_from_floats(*x.tolist())
         cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
-        u, a_th, a_ph = self._law(_columns(self._lookup(cols[1])), *cols, VECTOR)
+        u, a_th, a_ph = self._law(self._columns(cols[1]), *cols, VECTOR)
         if self.hold_period is not None:
             mid = self._midpoint(*cols, a_th, a_ph)
-            u = self._law(_columns(self._lookup(mid[1])), *mid, VECTOR)[0]
+            u = self._law(self._columns(mid[1]), *mid, VECTOR)[0]
         if self.torque_limit is not None:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u
@@ -205,11 +199,11 @@ class TransverseLQR:
         lookup at the states (a sweep needs both every control period)."""
         x = np.asarray(states, dtype=float)
         cols = (x[..., 0], x[..., 1], x[..., 2], x[..., 3])
-        table = self._lookup(cols[1])
-        u, a_th, a_ph = self._law(_columns(table), *cols, VECTOR)
+        table = self._columns(cols[1])
+        u, a_th, a_ph = self._law(table, *cols, VECTOR)
         if self.hold_period is not None:
             mid = self._midpoint(*cols, a_th, a_ph)
-            u = self._law(_columns(self._lookup(mid[1])), *mid, VECTOR)[0]
+            u = self._law(self._columns(mid[1]), *mid, VECTOR)[0]
         if self.torque_limit is not None:
             u = np.clip(u, -self.torque_limit, self.torque_limit)
         return u, self._transverse(x, table)

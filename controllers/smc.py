@@ -253,7 +253,8 @@ class SlidingModeController(PeriodMemory, TransverseLQR):
         """s = sigma(phi)' x_perp of states (..., 4)."""
         x = np.asarray(states, dtype=float)
         table = self._table(x[..., 1])
-        return np.einsum("...i,...i->...", table[..., 18:21], self._transverse(x, table))
+        x_perp = self._transverse(x, np.moveaxis(table, -1, 0))
+        return np.einsum("...i,...i->...", table[..., 18:21], x_perp)
 
     # ------------------------------------------------------------------ super-twisting memory
     @property

@@ -71,7 +71,7 @@ def add_vhc(p: argparse.ArgumentParser) -> None:
 
 
 def add_timestep(p: argparse.ArgumentParser) -> None:
-    """--timestep auto|SECONDS: MuJoCo's physics step (butterfly_mj.studies.timestep)."""
+    """--timestep auto|SECONDS: MuJoCo's physics step (butterfly_mj.runs.timestep)."""
     from butterfly_mj.fields import timestep
 
     p.add_argument("--timestep", type=timestep, default="auto", metavar="auto|SECONDS",
@@ -80,7 +80,7 @@ def add_timestep(p: argparse.ArgumentParser) -> None:
 
 
 def timestep_for(args: argparse.Namespace, orbit) -> float:
-    from butterfly_mj.studies.timestep import resolve
+    from butterfly_mj.runs.timestep import resolve
 
     return resolve(args.timestep, orbit)
 

@@ -114,6 +114,22 @@ def task_and_config(start: str, duration: float, episode: dict[str, Any] | None,
     return made, config
 
 
+def env_timestep(value: float | str | None, task: OrbitTask) -> float | None:
+    """The MuJoCo time step [s] of an environment's ``timestep`` argument: ``"auto"`` (the
+    default, as every MuJoCo command's ``--timestep``) is the largest step the task's orbit
+    allows (:func:`~butterfly_mj.runs.timestep.auto_timestep`); ``None`` is the model's
+    own (0.25 ms, kept as None); seconds in (0, 0.01] are taken as they are."""
+    from butterfly_mj.runs.timestep import resolve
+
+    if value is None:
+        return None
+    if isinstance(value, str) and value != "auto":
+        raise UserInputError(f"timestep: 'auto' or seconds in (0, 0.01], got {value!r}")
+    if not isinstance(value, str) and not (0 < value <= 0.01):
+        raise UserInputError(f"timestep: must lie in (0, 0.01] s, got {value!r}")
+    return resolve(value, task.orbit)
+
+
 class ButterflyOrbitEnv(gym.Env):
     """Hold the ball on the planned orbit (see the module docstring).
 
@@ -129,8 +145,9 @@ class ButterflyOrbitEnv(gym.Env):
         Control periods per second [Hz] (one ``step``); the gains are designed for it.
     duration : float
         Episode length [s] (``truncated`` after ``duration * control_rate`` steps).
-    timestep : float, optional
-        MuJoCo time step [s] (default: the model's own for the robot's orbits).
+    timestep : float or "auto" or None
+        MuJoCo time step [s]; ``"auto"`` (default): the largest the orbit allows, as the MuJoCo
+        commands' ``--timestep auto`` (1 ms on the designed orbit); None: the model's own.
     torque_max : float, optional
         Action bound [N m] (default: the robot's motor).
     observe_transverse, observe_phase : bool
@@ -169,7 +186,7 @@ class ButterflyOrbitEnv(gym.Env):
         param: dict[str, float] | None = None,
         control_rate: float = 1000.0,
         duration: float = 20.0,
-        timestep: float | None = None,
+        timestep: float | str | None = "auto",
         torque_max: float | None = None,
         observe_transverse: bool = False,
         observe_phase: bool = False,
@@ -203,7 +220,7 @@ class ButterflyOrbitEnv(gym.Env):
         )
         self.sensor, self.camera_settings = sensor, camera or CameraModel()
         self.residual, self.start = residual, start
-        self.timestep = timestep
+        self.timestep = env_timestep(timestep, self.task)
         self.render_mode, self.width, self.height = render_mode, width, height
         self.camera_name = camera_name
         tau = self.task.torque_max

@@ -34,7 +34,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from butterfly_mj.envs.orbit import check_start, initial_state, task_and_config
+from butterfly_mj.envs.orbit import check_start, env_timestep, initial_state, task_and_config
 from butterfly_mj.envs.task import RewardSettings
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.mujoco.batch import BatchRunner
@@ -75,7 +75,7 @@ class ButterflyOrbitVectorEnv(VectorEnv):
         param: dict[str, float] | None = None,
         control_rate: float = 1000.0,
         duration: float = 20.0,
-        timestep: float | None = None,
+        timestep: float | str | None = "auto",
         torque_max: float | None = None,
         observe_transverse: bool = False,
         observe_phase: bool = False,
@@ -104,7 +104,8 @@ class ButterflyOrbitVectorEnv(VectorEnv):
         )  # fmt: skip
         self.num_envs, self.residual, self.start = num_envs, residual, start
         params = self.task.params
-        model = load_model(params, timestep=timestep, torque_limit=self.task.torque_max)
+        model = load_model(params, timestep=env_timestep(timestep, self.task),
+                           torque_limit=self.task.torque_max)  # fmt: skip
         self.runner = BatchRunner(params, model, num_envs, nthread)
         self.timestep = dt = float(model.opt.timestep)
         self.rule = termination_for(params, dt, self.config)

@@ -50,7 +50,11 @@ class PeriodicTable:
         n = table.shape[0] - 1
         self.x0, self.period = float(x0), float(period)
         self.spline = CubicSpline(np.linspace(0.0, period, n + 1), table, bc_type="periodic")
-        self._coef = np.ascontiguousarray(np.moveaxis(self.spline.c, 0, 2))  # (n, k, 4)
+        # (n, 4, k): a row's t^3, t^2, t, 1 coefficients, each a contiguous run of k columns
+        self._coef = np.ascontiguousarray(np.moveaxis(self.spline.c, 0, 1))
+        # (n, k, 4) for one row: a small matrix-vector product (0.7 MB more on a 2000-row,
+        # 22-column table, and the single-state path keeps its rounding)
+        self._rows = np.ascontiguousarray(np.moveaxis(self.spline.c, 0, 2))
         self._h = period / n
         self._n = n
 
@@ -59,22 +63,38 @@ class PeriodicTable:
         in Horner form (scipy's ``PPoly.__call__`` costs about 0.1 ms a call in argument
         handling, which a sweep of a few live episodes pays twice per control period)."""
         x = np.asarray(x, dtype=float)
+        return self._horner(x.reshape(-1)).reshape(x.shape + (self._coef.shape[2],))
+
+    def columns(self, x: Array) -> Array:
+        """The columns at the points ``x`` of shape (m,), columns first: shape ``(k, m)``,
+        C-contiguous (the batched control laws do a few dozen operations on each column, which
+        run about 1.4x faster on contiguous rows than on the strided rows of ``self(x).T``).
+        The same numbers as :meth:`__call__`, bit for bit."""
+        return np.ascontiguousarray(self._horner(np.asarray(x, dtype=float).reshape(-1)).T)
+
+    def _horner(self, x: Array) -> Array:
+        """The columns at the points ``x`` (m,), shape (m, k)."""
         with np.errstate(invalid="ignore"):  # inf: NaN below, without a warning
-            r = np.mod(x.reshape(-1) - self.x0, self.period)
+            r = np.mod(x - self.x0, self.period)
         finite = np.isfinite(r)
         if not finite.all():  # NaN rows (a diverged state) stay NaN, as scipy's do
             r = np.where(finite, r, 0.0)
         i = np.minimum((r / self._h).astype(np.intp), self._n - 1)
         t = (r - i * self._h)[:, None]
-        c = self._coef[i]  # (m, k, 4): the t^3, t^2, t, 1 coefficients
-        out = ((c[..., 0] * t + c[..., 1]) * t + c[..., 2]) * t + c[..., 3]
+        c = self._coef.take(i, axis=0)  # (m, 4, k)
+        out = c[:, 0] * t  # ((c0 t + c1) t + c2) t + c3, in place
+        out += c[:, 1]
+        out *= t
+        out += c[:, 2]
+        out *= t
+        out += c[:, 3]
         if not finite.all():
             out[~finite] = np.nan
-        return out.reshape(x.shape + (c.shape[1],))
+        return out
 
     def row(self, x: float) -> list[float]:
         """The columns at one abscissa, as Python floats."""
         r = (x - self.x0) % self.period
         i = min(int(r / self._h), self._n - 1)
         t = r - i * self._h
-        return self._coef[i].dot((t * t * t, t * t, t, 1.0)).tolist()
+        return self._rows[i].dot((t * t * t, t * t, t, 1.0)).tolist()

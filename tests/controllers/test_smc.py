@@ -15,7 +15,7 @@ from butterfly_mj.mujoco.files import load_model
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.sweep import run_sweep
 from butterfly_mj.planning.orbit import start_state
-from butterfly_mj.studies.timestep import auto_timestep
+from butterfly_mj.runs.timestep import auto_timestep
 from controllers import EPISODE_Q, stabilize
 from controllers.orbital import orbital_controller
 from controllers.smc import sliding_mode

@@ -16,6 +16,7 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.robots import robot_torque_max
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
+from butterfly_mj.runs.timestep import resolve
 from butterfly_mj.sensing.camera_model import CameraModel
 
 
@@ -52,11 +53,14 @@ def test_check_env_passes_for_every_registered_environment_and_variant(kwargs):
 def test_the_lqr_as_a_policy_reproduces_the_episode(vhc):
     """The transverse LQR applied to the observation (angles from their sines and cosines) for
     10 s: phi within 1e-9 rad of ``run_episode``'s at every control instant, the same verdict
-    (measured 1.5e-13 rad on both orbits)."""
+    (measured 1.5e-13 rad on both orbits). Both at ``--timestep auto``, the episode command's
+    default (1 ms designed, 0.5 ms surov2015)."""
     env = gym.make("ButterflyOrbit-v0", vhc=vhc, duration=10.0)
     _, infos, _, last = _run(env, TransverseLQRPolicy(env))
     task = env.unwrapped.task
-    log = run_episode(ButterflyMujoco.from_params(task.params), task.law,
+    dt = resolve("auto", task.orbit)
+    assert env.unwrapped.model.opt.timestep == dt
+    log = run_episode(ButterflyMujoco.from_params(task.params, timestep=dt), task.law,
                       task.orbit.state(np.array(task.orbit.phi0)),
                       EpisodeConfig(duration=10.0))  # fmt: skip
     phi = np.array([info["state"][1] for info in infos[:-1]])
@@ -115,12 +119,19 @@ def test_a_zero_action_from_rest_ends_as_the_plain_episode():
     env = gym.make("ButterflyOrbit-v0", duration=2.0, start="rest")
     _, infos, _, last = _run(env, lambda obs: np.zeros(1))
     task = env.unwrapped.task
-    sim = ButterflyMujoco.from_params(task.params, torque_limit=task.torque_max)
+    sim = ButterflyMujoco.from_params(task.params, timestep=resolve("auto", task.orbit),
+                                      torque_limit=task.torque_max)  # fmt: skip
     log = run_episode(sim, lambda x: 0.0, np.zeros(4), EpisodeConfig(duration=2.0))
     assert last["reason"] == log.terminated_reason
     assert last["end_time_s"] == pytest.approx(log.duration_s, abs=1e-12)
     assert last["verdict"] == log.summary()["verdict"]
     assert len(infos) - 1 == log.t.size
+
+
+@pytest.mark.parametrize("bad", ["fast", 0.0, 0.02, -1e-3])
+def test_a_timestep_outside_auto_or_the_range_is_refused_by_name(bad):
+    with pytest.raises(UserInputError, match="timestep"):
+        gym.make("ButterflyOrbit-v0", timestep=bad)
 
 
 def test_the_action_bound_is_the_robots_motor_and_the_models_ctrlrange():
@@ -148,8 +159,9 @@ def test_the_reward_is_the_tolerance_of_the_transverse_norm_times_the_control_fa
 
 
 def test_observations_decode_to_the_state_and_carry_the_transverse_coordinates():
+    # at 0.25 ms, where the held orbit's residual (which moves the phase rate) is below 1e-3
     env = gym.make("ButterflyOrbit-v0", duration=0.2, observe_transverse=True,
-                   observe_phase=True, residual=True).unwrapped  # fmt: skip
+                   observe_phase=True, residual=True, timestep=0.00025).unwrapped  # fmt: skip
     obs, infos, _, _ = _run(env, lambda obs: np.zeros(1), options={"orbit_phi": 2.0})
     task = env.task
     s = env.observation_structure

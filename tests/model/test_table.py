@@ -29,3 +29,16 @@ def test_the_array_path_is_scipys_spline_for_any_shape():
     with_nan = table(np.array([0.4, np.nan, np.inf]))  # a diverged state: NaN, as scipy gives
     assert np.isfinite(with_nan[0]).all() and np.isnan(with_nan[1:]).all()
     np.testing.assert_array_equal(np.isnan(table.spline([0.6, np.nan])), np.isnan(with_nan[:2]))
+
+
+def test_the_columns_first_lookup_is_the_same_numbers_contiguous():
+    """``columns`` (the batched laws' path) is ``table(x).T`` bit for bit, C-contiguous, and
+    keeps a diverged state's NaN."""
+    x = np.linspace(0.0, 2 * np.pi, 129)
+    table = PeriodicTable(0.1, 2 * np.pi, np.column_stack([np.sin(k * x) for k in range(1, 6)]))
+    q = np.random.default_rng(2).uniform(-20, 20, 300)
+    q[7] = np.nan
+    got = table.columns(q)
+    assert got.shape == (5, 300) and got.flags.c_contiguous
+    np.testing.assert_array_equal(got, table(q).T)
+    assert np.isnan(got[:, 7]).all() and np.isfinite(np.delete(got, 7, axis=1)).all()

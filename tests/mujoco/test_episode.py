@@ -186,4 +186,4 @@ def test_the_log_documents_exactly_its_fields():
 def test_the_gain_table_names_each_of_its_columns(controller):
     from controllers.lqr import TABLE_COLUMNS
 
-    assert len(TABLE_COLUMNS) == len(set(TABLE_COLUMNS)) == controller._table._coef.shape[1]
+    assert len(TABLE_COLUMNS) == len(set(TABLE_COLUMNS)) == controller._table(0.0).shape[-1]

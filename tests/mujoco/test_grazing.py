@@ -11,7 +11,7 @@ from butterfly_mj.api import plan, robot
 from butterfly_mj.mujoco.episode import EpisodeConfig, run_episode
 from butterfly_mj.mujoco.runtime import ButterflyMujoco
 from butterfly_mj.mujoco.settings import ContactSettings
-from butterfly_mj.studies.timestep import auto_timestep
+from butterfly_mj.runs.timestep import auto_timestep
 
 
 @pytest.mark.slow

@@ -39,7 +39,7 @@ def test_the_bars_hold_at_half_and_a_quarter_of_the_auto_step(tmp_path, robot, f
     bar (a fixed time constant brought contact drops back at a quarter of the step)."""
     from butterfly_mj.api import plan
     from butterfly_mj.model.robots import ROBOT_ORBITS, robot_params
-    from butterfly_mj.studies.timestep import auto_timestep
+    from butterfly_mj.runs.timestep import auto_timestep
 
     auto = auto_timestep(plan(robot_params(robot), ROBOT_ORBITS[robot][1]))
     out = tmp_path / "v.json"
