@@ -310,6 +310,10 @@ class Outputs:
         self.discard()
 
 
+#: The name prefix of :func:`run_interruptibly`'s worker threads.
+_INTERRUPTIBLE = "interruptible "
+
+
 def run_interruptibly(
     func: Callable[..., Any], *args: Any, poll_s: float = 0.1,
     tick: Callable[[float], Any] | None = None, **kwargs: Any,
@@ -333,7 +337,7 @@ def run_interruptibly(
         except BaseException as exc:  # handed to the waiting thread
             outcome["error"] = exc
 
-    worker = threading.Thread(target=work, name=f"interruptible {func.__name__}", daemon=True)
+    worker = threading.Thread(target=work, name=f"{_INTERRUPTIBLE}{func.__name__}", daemon=True)
     worker.start()
     last = time.monotonic()
     while worker.is_alive():
@@ -349,14 +353,17 @@ def run_interruptibly(
 
 def exit_if_threads_linger(code: int) -> None:
     """End the process now with ``code`` when threads other than the main one still run (an
-    interrupted Dask task in a local cluster's thread) or a Dask client was opened (its exit
-    handlers would shut a busy cluster down gracefully, for many seconds). For a command's own
-    process after an interrupt, once its outputs are cleaned up."""
+    interrupted Dask task in a local cluster's thread; a :func:`run_interruptibly` worker still
+    inside a solver's native call, which the interpreter's shutdown would kill mid-call:
+    Clarabel's Rust then aborts the process, "FATAL: exception not rethrown", exit -6 instead
+    of 130) or a Dask client was opened (its exit handlers would shut a busy cluster down
+    gracefully, for many seconds). For a command's own process after an interrupt, once its
+    outputs are cleaned up."""
     import threading
 
     if "distributed" in sys.modules or any(
-        t.is_alive() and not t.daemon for t in threading.enumerate()
-        if t is not threading.main_thread()
+        t.is_alive() and (not t.daemon or t.name.startswith(_INTERRUPTIBLE))
+        for t in threading.enumerate() if t is not threading.main_thread()
     ):  # fmt: skip
         sys.stdout.flush()
         sys.stderr.flush()
