@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test test-slow test-all bench lint clean
+.PHONY: demo test test-slow test-all bench lint docs clean
 
 $(STAMP): pyproject.toml setup.py butterfly_mj/mujoco/_native.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -19,8 +19,8 @@ demo: $(STAMP)
 	$(BIN)/butterfly-mj demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check butterfly_mj controllers tests benchmarks examples
-	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks examples
+	$(BIN)/ruff check butterfly_mj controllers tests benchmarks examples docs
+	$(BIN)/ruff format --check butterfly_mj controllers tests benchmarks examples docs
 
 # The fast suite (and the doctests), under 10 minutes on 2 cores; one process per core.
 test: $(STAMP) lint
@@ -33,8 +33,18 @@ test-slow: $(STAMP)
 
 test-all: test test-slow
 
+# The documentation site, warnings as errors (the gallery's scripts run), then its internal links.
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	MPLBACKEND=Agg $(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+	$(BIN)/python docs/check_links.py docs/_build/html
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info docs/_build docs/generated docs/auto_examples

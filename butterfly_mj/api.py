@@ -65,17 +65,47 @@ __all__ = ["robot", "plan", "episode", "contact_forces", "mujoco_model", "Camera
 def robot(
     name: str = "report", *, params_file: str | Path | None = None, **overrides: float
 ) -> RobotParams:
-    """A robot's parameters: the preset ``name`` (``report`` or ``ntnu``), then a TOML file,
-    then single overrides (``m=0.004``, ``rim_delta2=0.0445``), as ``--robot``, ``--params`` and
-    ``--param`` apply them."""
+    """A robot's parameters: the preset, then a TOML file, then single overrides, as
+    ``--robot``, ``--params`` and ``--param`` apply them.
+
+    Parameters
+    ----------
+    name : {"report", "ntnu"}
+        The preset: the report's Table 2.1, or the NTNU lab robot.
+    params_file : path, optional
+        A TOML file of parameters on the preset (``--params``).
+    **overrides : float
+        Single parameters (``m=0.004``, ``rim_delta2=0.0445``), SI units.
+
+    Returns
+    -------
+    RobotParams
+    """
     return load_params(params_file, overrides, base=robot_params(name))
 
 
 def plan(params: RobotParams, vhc: str = "designed", **orbit: float) -> PeriodicOrbit:
-    """The periodic orbit of a preset (``designed``, ``designed-robust``, ``surov2015``,
-    ``report``, or ``family`` with ``a``, ``b``, ``phidot0``) on ``params``; ``orbit`` overrides
-    ``a``, ``b``, ``phi0``, ``phidot0``. Refuses (:class:`UserInputError`) a VHC or speed that
-    gives no rotation. Writes the orbit to the set-up cache (see the module docstring)."""
+    """The periodic orbit of a preset on ``params``, as ``butterfly-mj plan`` plans it.
+
+    Parameters
+    ----------
+    params : RobotParams
+    vhc : str
+        The orbit preset: ``designed``, ``designed-robust``, ``surov2015``, ``ntnu``,
+        ``report``, or ``family`` with ``a``, ``b``, ``phidot0``.
+    **orbit : float
+        Overrides of the preset's ``a``, ``b``, ``phi0`` [rad], ``phidot0`` [rad/s].
+
+    Returns
+    -------
+    PeriodicOrbit
+        Written to the set-up cache (see the module docstring).
+
+    Raises
+    ------
+    UserInputError
+        A VHC or speed that gives no rotation (the message says where and why).
+    """
     return OrbitSpec(vhc, **orbit).plan(params)
 
 
@@ -96,6 +126,10 @@ def episode(
 
     Parameters
     ----------
+    params : RobotParams
+        The simulated robot (the controller may be designed on another).
+    orbit : PeriodicOrbit
+        The orbit the episode starts on (``start="orbit"``) and is judged against.
     controller : callable
         ``controller(state) -> torque`` [N m], e.g. ``controllers.stabilize(orbit).controller``.
     start : {"orbit", "rest"}
@@ -113,6 +147,13 @@ def episode(
         ``seed``, ...). ``control_rate`` defaults to the controller's: ``1 / hold_period`` of
         sampled-data gains (else 1 kHz); a rate other than the gains' is refused
         (:class:`~butterfly_mj.errors.UserInputError` naming both).
+
+    Returns
+    -------
+    summary : dict
+        What ``butterfly-mj episode --json`` writes (verdict, contact drops, F_n, ...).
+    log : EpisodeLog
+        The per-step log.
     """
     hold = as_controller(controller).hold_period
     if hold is not None:
@@ -133,10 +174,21 @@ def episode(
 
 
 def contact_forces(log: EpisodeLog) -> dict[str, NDArray[np.float64]]:
-    """What an episode measured of the contact, per logged step: ``t`` [s]; MuJoCo's normal and
-    tangential force on the ball, both plates together, ``Fn`` and ``Fs`` [N]; the constrained
-    model's multipliers on the same states and torques, ``Fn_multiplier`` and ``Fs_multiplier``
-    [N] (an independent computation: F_n > 0 means the ball presses on the rims)."""
+    """What an episode measured of the contact, per logged step.
+
+    Parameters
+    ----------
+    log : EpisodeLog
+        An episode's log (:func:`episode`).
+
+    Returns
+    -------
+    dict of ndarray, each shape (n,)
+        ``t`` [s]; MuJoCo's normal and tangential force on the ball, both plates together,
+        ``Fn`` and ``Fs`` [N]; the constrained model's multipliers on the same states and
+        torques, ``Fn_multiplier`` and ``Fs_multiplier`` [N] (an independent computation:
+        F_n > 0 means the ball presses on the rims).
+    """
     return {
         "t": log.t,
         "Fn": log.Fn.sum(axis=1),
@@ -147,8 +199,20 @@ def contact_forces(log: EpisodeLog) -> dict[str, NDArray[np.float64]]:
 
 
 def mujoco_model(params: RobotParams, **variant: Any) -> ButterflyMujoco:
-    """The MuJoCo simulation of ``params`` (the packaged model for the default robot, else a
-    generated and cached variant); ``variant``: ``plates_locked``, ``torque_limit``,
-    ``contact`` (:class:`~butterfly_mj.mujoco.settings.ContactSettings`). A variant's generated
-    model folder is kept in the set-up cache (see the module docstring)."""
+    """The MuJoCo simulation of ``params``.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The packaged model for the default robot, else a generated variant (its model folder
+        is kept in the set-up cache, see the module docstring).
+    **variant
+        ``plates_locked``, ``torque_limit`` [N m], ``timestep`` [s], ``contact``
+        (:class:`~butterfly_mj.mujoco.settings.ContactSettings`).
+
+    Returns
+    -------
+    ButterflyMujoco
+        ``set_state``, ``step``, ``contact_forces``, its ``model`` and ``data``.
+    """
     return ButterflyMujoco.from_params(params, **variant)

@@ -20,15 +20,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import math
+import re
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, NoReturn
 
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import check_log_stem, check_output_dir, check_output_file
 
-__all__ = ["Parser", "setting", "check", "flag_of", "add_options", "add_option", "from_args",
-           "size", "out_file", "out_dir", "log_stem"]  # fmt: skip
+__all__ = ["Parser", "setting", "settings_section", "check", "flag_of", "add_options",
+           "add_option", "from_args", "size", "out_file", "out_dir", "log_stem"]  # fmt: skip
 
 
 def _declaration(
@@ -72,6 +74,44 @@ def _range(meta: dict) -> str:
     lo, hi = meta["lo"], meta["hi"]
     left = "(" if meta["open_lo"] or lo is None else "["
     return f"{left}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+
+
+def settings_section(cls: Any) -> str:
+    """A NumPy-style "Parameters" section of the declared settings of ``cls`` that its docstring
+    does not describe itself (name, type, default, the declaration's help and range, the
+    command-line flag): one source for ``--help``, the checks and the documentation.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass with :func:`setting` fields (others give "").
+
+    Returns
+    -------
+    str
+        The section (with its heading, after a blank line), or "" when there is nothing to add.
+    """
+    if not dataclasses.is_dataclass(cls):
+        return ""
+    own = inspect.getdoc(cls) or ""
+    lines = []
+    for name, (field, meta) in _declared(cls).items():
+        if re.search(rf"^[\w, ]*\b{re.escape(name)}\b[\w, ]* :", own, flags=re.M):
+            continue  # described in the docstring already
+        if meta["choices"]:
+            kind = "{" + ", ".join(repr(c) for c in meta["choices"]) + "}"
+        else:
+            kind = getattr(meta["kind"], "__name__", "str")
+        kind += ", optional" if meta["optional"] else ""
+        rule = "" if meta["choices"] or meta["kind"] in (bool, str) else f" In {_range(meta)}."
+        flag = flag_of(name, meta)
+        where = f"; ``{flag}``" if flag.startswith("--") else ""
+        text = f"{meta['help']} (default {field.default!r}{where}).{rule}"
+        lines += [f"{name} : {kind}", f"    {text}"]
+    if not lines:
+        return ""
+    heading = "Parameters" if "\nParameters\n---" not in "\n" + own else "Other Parameters"
+    return "\n".join(["", heading, "-" * len(heading), *lines, ""])
 
 
 def _check_value(name: str, meta: dict, value: Any) -> Any:

@@ -117,7 +117,7 @@ class BalanceLQR:
         return u
 
     def transverse(self, states: ArrayLike) -> Array:
-        """The deviation (theta - theta_eq, phi - phi_eq, T |(theta', phi')|), shape (n, 3),
+        """The deviation (theta - theta_eq, phi - phi_eq, T ``|(theta', phi')|``), shape (n, 3),
         T = :data:`VELOCITY_TIME_S`: the three coordinates that vanish only at the equilibrium,
         so the runners' transverse-norm verdicts (attracted, converged) judge balancing too."""
         x = np.atleast_2d(np.asarray(states, dtype=float))
@@ -162,8 +162,8 @@ class BalanceLQR:
         Returns
         -------
         dict
-            ``level`` (c), ``max_phi_rad`` and ``max_theta_rad`` (the largest |dphi| and
-            |dtheta| on the level set), ``phi_alone_rad`` and ``theta_alone_rad`` (the largest
+            ``level`` (c), ``max_phi_rad`` and ``max_theta_rad`` (the largest ``|dphi|`` and
+            ``|dtheta|`` on the level set), ``phi_alone_rad`` and ``theta_alone_rad`` (the largest
             offset of that angle alone, the others at the equilibrium), ``samples``,
             ``levels_tried``.
         """
@@ -233,12 +233,23 @@ def design_balance(
 
     Parameters
     ----------
+    params : RobotParams
+        The robot (its equilibria and linearisation).
+    where : str or float
+        The equilibrium: a name (``waist``, ``lobe``, ...) or the ball angle phi [rad].
     Q : array_like, shape (4,)
         Diagonal state weight (theta, phi, theta', phi').
     R : float
         Torque weight.
     control_rate : float
         Control periods per second [Hz]; the gains hold the torque 1 / control_rate.
+    torque_limit : float, optional
+        Saturation of the plate torque [N m].
+
+    Returns
+    -------
+    BalanceLQR
+        The law, its equilibrium, gains and Lyapunov matrix.
 
     Raises
     ------

@@ -207,6 +207,8 @@ class SlidingModeController(PeriodMemory, TransverseLQR):
 
     Parameters
     ----------
+    orbit, phi_gain, gains, torque_limit, source, hold_period
+        As :class:`~controllers.lqr.TransverseLQR` (the gains the law is built on).
     surface : SlidingSurface
     variant : {"smc", "smc-twisting"}
     rate : float

@@ -13,9 +13,9 @@ partial feedback linearisation y'' = v as the LQR,
     v = -k_p y - k_d y' + k_e (0 - I) sgn(b3 phi')      (sgn(0) = +1: the first push)
 
 holds the VHC (PD on y) and drives I toward the orbit's level. The switch to the transverse LQR
-(the stated rule): the first control period in which |x_perp| <= ``capture_norm`` with phi' > 0
+(the stated rule): the first control period in which ``|x_perp| <= capture_norm`` with phi' > 0
 (0.1 by default, well inside the LQR's measured region of attraction: its episodes from rest,
-|x_perp| = 0.5, are attracted); it is latched, so the law never switches back. The latch is the
+``|x_perp|`` = 0.5, are attracted); it is latched, so the law never switches back. The latch is the
 law's memory, one per simulation (:class:`~controllers.memory.PeriodMemory`).
 
 Example
@@ -54,12 +54,14 @@ class SwingUp(PeriodMemory, TransverseLQR):
 
     Parameters
     ----------
+    orbit, phi_gain, gains, torque_limit, source, hold_period
+        As :class:`~controllers.lqr.TransverseLQR` (the gains the law is built on).
     k_p, k_d : float
         The PD on y that holds the VHC [1/s^2, 1/s].
     k_e : float
         The pumping gain [1/rad] (v per unit of I's error).
     capture_norm : float
-        The switch's bound on |x_perp|.
+        The switch's bound on ``|x_perp|``.
     """
 
     k_p: float = setting(100.0, "PD on y: k_p [1/s^2]", lo=0, open_lo=True, flag="k_p")
@@ -89,11 +91,11 @@ class SwingUp(PeriodMemory, TransverseLQR):
         return (1.0 - self._now) * (pump - (k_y * y + k_dy * dy + k_z * z))
 
     def _before(self, memory: Array, states: Array) -> Array:
-        """Latched: captured once |x_perp| <= capture_norm with phi' > 0."""
+        """Latched: captured once ``|x_perp| <= capture_norm`` with phi' > 0."""
         return np.maximum(memory, self.captures(states).astype(float))
 
     def captures(self, states: ArrayLike) -> NDArray[np.bool_]:
-        """The switch rule at states (n, 4): |x_perp| <= capture_norm and phi' > 0."""
+        """The switch rule at states (n, 4): ``|x_perp| <= capture_norm`` and phi' > 0."""
         x = np.atleast_2d(np.asarray(states, dtype=float))
         near = np.linalg.norm(self.transverse(x), axis=-1) <= self.capture_norm
         return near & (x[:, 3] > 0.0)

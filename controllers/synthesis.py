@@ -216,6 +216,17 @@ def stabilize(
         Called with the seconds spent in the convex LMI's solver, every 0.1 s (``lmi`` only;
         not part of the cache key).
 
+    Returns
+    -------
+    Stabilization
+        The gains, the runtime ``controller``, the Floquet analysis (``floquet``) and the
+        controllability Gramian.
+
+    Raises
+    ------
+    StabilizationError
+        No stabilising gain was found (the Floquet check failed).
+
     Examples
     --------
     >>> from butterfly_mj.model.params import RobotParams
@@ -370,7 +381,13 @@ def _held_multipliers(solver, t_k, K, A_spline, B_spline, period, hold) -> Array
 
 @dataclasses.dataclass(frozen=True)
 class ControlSettings:
-    """How to compute the gains (see :func:`stabilize`); each field's range is declared."""
+    """How to compute the gains (see :func:`stabilize`); each field's range is declared.
+
+    Parameters
+    ----------
+    Q : tuple of 3 floats
+        The diagonal of the LQR's state weight on (y, y', z) (``--Q 1,1,10``; each > 0).
+    """
 
     solver: str = setting(
         "reference",

@@ -10,13 +10,13 @@ Partial feedback linearisation
     ``u = (v - P1) / K1`` gives ``y'' = v`` (K1, P1 from the generalized model).
 
 Transverse dynamics, derived here from the ball's equation (the second row of the model, which
-carries no input) rather than the report's eq. 4.9-4.10 (errata 6 and 7):
+carries no input) rather than the report's eq. 4.9-4.10 (errata 6 and 7)::
 
     alpha phi'' = -c v - c Theta'' phi'^2 + m x5 theta'^2 - m_eff s'' phi'^2
                   - m g [sin theta, cos theta] . tau
 
 with ``c = m x1 - J_b/R``, ``m_eff = m + J_b/R^2`` and alpha of eq. 3.5; then
-``z' = phi'' - (d phi'*/d phi) phi'``. Linearised at x_perp = 0:
+``z' = phi'' - (d phi'*/d phi) phi'``. Linearised at x_perp = 0::
 
     A = [[0, 1, 0], [0, 0, 0], [a31, a32, a33]],   B = [0, 1, -c/alpha]
     a31 = -m g [cos Theta, -sin Theta] . tau / alpha,   a32 = 2 m x5 Theta' phi'* / alpha,

@@ -1,6 +1,7 @@
-"""The README's examples run as written: its Python blocks, and every `butterfly-mj` command of
-a `sh` block in the README and in RESULTS.md (where the results tables moved, each with the
-command that makes it) with the exit code and the outcome its comment states. Commands the
+"""The README's and the documentation pages' examples run as written: their Python blocks, and
+every `butterfly-mj` command of a `sh` block in the README, in the pages of `docs/` and in
+RESULTS.md (where the results tables moved, each with the command that makes it) with the exit
+code and the outcome its comment states. Commands the
 README times at 20 s or less run in `make test`; the longer ones are marked slow. A long command
 that a dedicated test runs as the README writes it (the ``readme_command`` fixture) and checks
 against its bars is not run a second time here: :data:`CHECKED_ELSEWHERE`."""
@@ -14,11 +15,17 @@ import pytest
 from butterfly_mj.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
-BLOCKS = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
-#: The blocks whose commands are run: the README's and RESULTS.md's.
-COMMAND_BLOCKS = BLOCKS + re.findall(r"```(\w+)\n(.*?)```", (ROOT / "RESULTS.md").read_text(),
-                                     flags=re.S)  # fmt: skip
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def _blocks(path: Path) -> list[tuple[str, str]]:
+    return re.findall(r"```(\w+)\n(.*?)```", path.read_text(), flags=re.S)
+
+
+#: The fenced blocks of the README (first) and of the documentation pages.
+BLOCKS = [block for page in PAGES for block in _blocks(page)]
+#: The blocks whose commands are run: those and RESULTS.md's.
+COMMAND_BLOCKS = BLOCKS + _blocks(ROOT / "RESULTS.md")
 #: What a comment promises, and what the printed summary must then show.
 OUTCOMES = {
     "not_converged": r"verdict\s+not_converged",
@@ -67,7 +74,7 @@ def _commands():
 
 
 def test_the_python_example_runs(tmp_path, monkeypatch, capsys):
-    code = [body for lang, body in BLOCKS if lang == "python"][0]
+    code = [body for lang, body in _blocks(ROOT / "README.md") if lang == "python"][0]
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()

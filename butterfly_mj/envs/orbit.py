@@ -136,7 +136,9 @@ class ButterflyOrbitEnv(gym.Env):
     Parameters
     ----------
     robot : str
-        Robot preset (``report``, ``ntnu``); ``params`` (a RobotParams) replaces it.
+        Robot preset (``report``, ``ntnu``).
+    params : RobotParams, optional
+        The robot itself, instead of a preset.
     vhc : str
         Orbit preset (``designed``, ``surov2015``, ``ntnu``, ...).
     param : dict, optional
@@ -325,7 +327,25 @@ class ButterflyOrbitEnv(gym.Env):
                 return phi, (k - exposed) * self.dt
         return 0.0, (k + delay) * self.dt
 
-    def step(self, action: Any):
+    def step(self, action: Any) -> tuple[Array, float, bool, bool, dict[str, Any]]:
+        """One control period with the plate torque ``action`` (shape (1,) [N m], clipped to
+        the action bound; in residual mode added to the LQR's torque).
+
+        Returns
+        -------
+        observation : ndarray
+            Named and sliced by the ``observation_structure`` attribute.
+        reward : float
+            In [0, 1] (:meth:`~butterfly_mj.envs.task.OrbitTask.reward`); 0 on the period the
+            episode ends by a verdict.
+        terminated : bool
+            The ball lost contact, slipped or the state diverged (the package's end rule).
+        truncated : bool
+            ``duration`` reached.
+        info : dict
+            ``time_s``, ``state``, ``torque_Nm``, ``Fn_N``, ``friction_ratio``, ``slip_m_s``,
+            ``transverse_norm``, ``reason``; at the end the verdict and the episode's metrics.
+        """
         if self._x is None:
             raise gym.error.ResetNeeded("step: call reset() first")
         if self._ended:

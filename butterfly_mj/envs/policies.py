@@ -27,8 +27,21 @@ TWO_PI = 2.0 * math.pi
 
 
 def state_from_observation(task: Any, obs: ArrayLike) -> Array:
-    """(theta, phi, theta', phi') ``(..., 4)`` from observations ``(..., n)`` of ``task``
-    (state sensor): phi in (-pi, pi], theta within pi of the constraint's theta*(phi)."""
+    """The generalized state of observations (state sensor).
+
+    Parameters
+    ----------
+    task : OrbitTask
+        The task the observations are of.
+    obs : array_like, shape (..., n)
+        Observations (n: the task's ``observation_size``).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        (theta, phi, theta', phi'): phi in (-pi, pi], theta within pi of the constraint's
+        ``theta*(phi)``.
+    """
     o = np.asarray(obs, dtype=float)
     th = np.arctan2(o[..., 0], o[..., 1])
     phi = np.arctan2(o[..., 2], o[..., 3])
@@ -43,7 +56,7 @@ class TransverseLQRPolicy:
 
     Parameters
     ----------
-    env : gymnasium.Env or VectorEnv
+    env : gymnasium.Env or gymnasium.vector.VectorEnv
         A ``ButterflyOrbit-v0`` (wrapped or not) that observes the state and is not residual.
     """
 
@@ -66,13 +79,13 @@ class TransverseLQRPolicy:
 
 
 class LinearPolicy:
-    """``u = clip(W . f(obs), -tau_max, tau_max)`` with features f = (1, y, y', z, sin 2 pi s,
+    """``u = clip(W @ f(obs), -tau_max, tau_max)`` with features f = (1, y, y', z, sin 2 pi s,
     cos 2 pi s, sin 4 pi s, cos 4 pi s): the transverse coordinates and the orbit phase's first
     two harmonics (see the module docstring).
 
     Parameters
     ----------
-    env : gymnasium.Env or VectorEnv
+    env : gymnasium.Env or gymnasium.vector.VectorEnv
         Made with ``observe_transverse=True, observe_phase=True``.
     weights : (8,) or (n, 8), optional
         One weight vector, or one per environment of a vectorised environment (zeros).

@@ -66,9 +66,23 @@ class RewardSettings:
 
 
 def tolerance(distance: Any, margin: float, value_at_margin: float) -> Any:
-    """dm_control's ``rewards.tolerance`` with bounds (0, 0) and the Gaussian sigmoid: 1 at
-    distance 0, ``value_at_margin`` at ``margin`` (floats or arrays). Written here for the one
-    formula: dm_control is not a dependency."""
+    """dm_control's ``rewards.tolerance`` with bounds (0, 0) and the Gaussian sigmoid. Written
+    here for the one formula: dm_control is not a dependency.
+
+    Parameters
+    ----------
+    distance : float or ndarray
+        Distance from the target (>= 0), any shape.
+    margin : float
+        The distance at which the value is ``value_at_margin`` (> 0).
+    value_at_margin : float
+        In (0, 1).
+
+    Returns
+    -------
+    float or ndarray
+        In (0, 1], 1 at distance 0; the shape of ``distance``.
+    """
     scale = math.sqrt(-2.0 * math.log(value_at_margin))
     z = distance / margin * scale
     return np.exp(-0.5 * z * z) if isinstance(z, np.ndarray) else math.exp(-0.5 * z * z)
@@ -89,6 +103,13 @@ class OrbitTask:
         The action bound [N m].
     control_rate : float
         Control periods per second [Hz].
+    observe_transverse, observe_phase : bool
+        Add the transverse coordinates (y, y', z), and the orbit's time phase as (sin, cos),
+        to the observation.
+    reward : RewardSettings, optional
+        The reward's shape (default :class:`RewardSettings`).
+    name : str
+        The task's name, for logs.
     """
 
     def __init__(
@@ -217,9 +238,32 @@ def orbit_task(
     observe_phase: bool = False,
     reward: RewardSettings | dict[str, float] | None = None,
 ) -> OrbitTask:
-    """The orbit task of a robot preset ``robot`` (or given ``params``), with ``param``
-    overrides (``{"m": 0.004}``, as ``--param``), on the orbit preset ``vhc``; ``torque_max``
-    [N m] defaults to the robot's motor (:func:`~butterfly_mj.model.robots.robot_torque_max`)."""
+    """The orbit task of a robot on an orbit preset, with its transverse LQR.
+
+    Parameters
+    ----------
+    robot : str
+        Robot preset (``report``, ``ntnu``).
+    vhc : str
+        Orbit preset (``designed``, ``surov2015``, ``ntnu``, ...).
+    params : RobotParams, optional
+        The robot itself, instead of a preset.
+    param : dict, optional
+        Overrides, as ``--param`` (``{"m": 0.004}``).
+    control_rate : float
+        Control periods per second [Hz], [1, 10000]; the gains are designed for it.
+    torque_max : float, optional
+        Action bound [N m], (0, 10]; default the robot's motor
+        (:func:`~butterfly_mj.model.robots.robot_torque_max`).
+    observe_transverse, observe_phase : bool
+        Extend the observation (see :class:`OrbitTask`).
+    reward : RewardSettings or dict, optional
+        The reward's shape.
+
+    Returns
+    -------
+    OrbitTask
+    """
     base = robot_params(robot) if params is None else params
     if param:
         items = [f"{k}={v}" for k, v in dict(param).items()]

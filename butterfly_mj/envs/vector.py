@@ -55,11 +55,16 @@ class ButterflyOrbitVectorEnv(VectorEnv):
     Parameters
     ----------
     num_envs : int
+        Simulations stepped together, [1, 100000].
     nthread : int
         MuJoCo threads (0: one per CPU).
-    **kwargs
-        The keyword arguments of :class:`~butterfly_mj.envs.orbit.ButterflyOrbitEnv` but
-        ``randomize``, ``sensor``, ``camera`` and ``render_mode``.
+    robot, vhc, params, param, control_rate, duration, timestep, torque_max
+        As :class:`~butterfly_mj.envs.orbit.ButterflyOrbitEnv`.
+    observe_transverse, observe_phase, residual, reward, start, episode
+        As :class:`~butterfly_mj.envs.orbit.ButterflyOrbitEnv`.
+    **per_env
+        ``randomize``, ``sensor``, ``camera``, ``render_mode``: refused (each environment would
+        need its own model or estimator; use ``vectorization_mode="sync"``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}

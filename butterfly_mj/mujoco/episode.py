@@ -129,6 +129,8 @@ def run_episode(
     frame_callback : callable, optional
         ``f(sim, t, state)`` called every ``frame_interval_s`` of simulated time (video), with
         the kinematics of the current state computed.
+    frame_interval_s : float, optional
+        Simulated time between frame callbacks [s] (default 1/30).
     progress : callable, optional
         Called with the number of control steps done since the last call.
     metadata : dict, optional
@@ -138,6 +140,11 @@ def run_episode(
     native : bool
         Run the physics steps in C when the extension is built (bit-identical; see
         :mod:`butterfly_mj.mujoco.native`).
+
+    Returns
+    -------
+    EpisodeLog
+        The per-step log, its end reason and its metadata (``log.summary()``, ``log.outcome()``).
     """
     config = config or EpisodeConfig()
     controller = fresh(as_controller(controller))  # a law with memory starts it cleared

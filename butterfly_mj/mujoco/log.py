@@ -41,11 +41,25 @@ class EpisodeLog:
 
     Attributes
     ----------
-    t : (n,) times [s]; state : (n, 4); torque : (n,) [N m];
-    Fn, Fs : (n, 2) MuJoCo's force on the ball from the front and back plate [N], solved at the
-    logged state; contacts : (n,) number of ball-plate contacts; slip : (n,) [m/s];
-    ball_z : (n,) [m]; x_perp : (n, 3) transverse coordinates (NaN if the controller has none);
-    Fn_analytic, Fs_analytic : (n,) Lagrange multipliers on the same states and torques [N].
+    t : ndarray, shape (n,)
+        Times [s].
+    state : ndarray, shape (n, 4)
+        (theta, phi, theta', phi') [rad, rad/s].
+    torque : ndarray, shape (n,)
+        Plate torque applied [N m].
+    Fn, Fs : ndarray, shape (n, 2)
+        MuJoCo's force on the ball from the front and back plate [N], solved at the logged
+        state.
+    contacts : ndarray, shape (n,)
+        Number of ball-plate contacts.
+    slip : ndarray, shape (n,)
+        Slip speed [m/s].
+    ball_z : ndarray, shape (n,)
+        The ball's out-of-plane position [m].
+    x_perp : ndarray, shape (n, 3)
+        Transverse coordinates (NaN if the controller has none).
+    Fn_analytic, Fs_analytic : ndarray, shape (n,)
+        Lagrange multipliers on the same states and torques [N].
     terminated_reason : str or None
         Why the episode ended early (:data:`~butterfly_mj.outcome.REASONS`).
     wall_time_s, cpu_time_s : float
@@ -103,7 +117,7 @@ class EpisodeLog:
         return self.physics_steps * float(self.metadata["timestep_s"])
 
     def transverse_norm_over(self, window_s: float) -> float | None:
-        """Largest |x_perp| over the last ``window_s`` of the episode (None without x_perp)."""
+        """Largest ``|x_perp|`` over the last ``window_s`` of the episode (None without x_perp)."""
         if not self.t.size or not np.all(np.isfinite(self.x_perp)):
             return None
         last = self.t >= self.duration_s - window_s - 1e-9

@@ -56,7 +56,7 @@ class PeriodicOrbit:
     separatrix_margin : float
         (H - H_sep) / (H_sep - min J): 0 on the separatrix.
     phidot_mismatch : float
-        Largest |phi'(time integration) - phi'(exact)| at the time samples [rad/s].
+        Largest ``|phi'(time integration) - phi'(exact)|`` at the time samples [rad/s].
     """
 
     reduced: ReducedDynamics
@@ -78,12 +78,12 @@ class PeriodicOrbit:
         return self.reduced.vhc
 
     def phidot(self, phi: ArrayLike) -> Array:
-        """phi'*(phi) [rad/s], any phi."""
+        """``phi'*(phi)`` [rad/s], any phi."""
         phi = np.asarray(phi, dtype=float)
         return self._phidot_spline(np.mod(phi - self.phi0, TWO_PI))
 
     def dphidot(self, phi: ArrayLike) -> Array:
-        """d phi'*/d phi [1/s], from the zero dynamics (exact, no spline derivative)."""
+        """``d phi'*/d phi`` [1/s], from the zero dynamics (exact, no spline derivative)."""
         phi = np.asarray(phi, dtype=float)
         v = self.phidot(phi)
         a, b, g = self.reduced.coefficients(phi)
@@ -104,7 +104,7 @@ class PeriodicOrbit:
         return np.stack([th, phi, d1 * v, v], axis=-1)
 
     def integral_of_motion(self, phi: ArrayLike, phidot: ArrayLike) -> Array:
-        """Eq. 4.4 (corrected): I0 = phi'^2 - phi'*(phi)^2 on the level of this orbit
+        """Eq. 4.4 (corrected): ``I0 = phi'^2 - phi'*(phi)^2`` on the level of this orbit
         [rad^2/s^2]; zero on the orbit, conserved by the zero dynamics only through H."""
         phi = np.asarray(phi, dtype=float)
         return np.asarray(phidot, float) ** 2 - self.zero.velocity_squared(phi, self.level)

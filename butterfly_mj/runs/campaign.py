@@ -78,6 +78,7 @@ __all__ = [
     "ACTUATION_COLUMNS",
     "IMPULSE_COLUMNS",
     "CAMERA_COLUMNS",
+    "BASE_KEYS",
     "CampaignSpec",
     "Chunk",
     "load_spec",
@@ -97,7 +98,8 @@ IMPULSE_COLUMNS = ("impulse.ball", "impulse.ball_angle", "impulse.plates", "impu
 CAMERA_FIELDS = ("rate_hz", "delay_s", "jitter_s", "noise_rad", "bias_rad", "dropout")
 CAMERA_COLUMNS = tuple(f"camera.{name}" for name in CAMERA_FIELDS)
 _BATCH_ONLY = (*NOISE_COLUMNS, *ACTUATION_COLUMNS, *IMPULSE_COLUMNS)
-_OTHER_BASE = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep",
+#: The scenario keys of ``[base]`` (the others are EpisodeConfig fields).
+BASE_KEYS = ("robot", "vhc", "Q", "gains", "start", "sensor", "camera", "timestep",
                "controller", "equilibrium")  # fmt: skip
 
 #: The controllers a spec may name in ``[base] controller``: the orbital laws on the transverse
@@ -208,12 +210,12 @@ class CampaignSpec:
 
     def config(self) -> EpisodeConfig:
         """The episodes' :class:`EpisodeConfig` from ``[base]``."""
-        fields = {k: v for k, v in self.base.items() if k not in _OTHER_BASE}
+        fields = {k: v for k, v in self.base.items() if k not in BASE_KEYS}
         known = {f.name for f in dataclasses.fields(EpisodeConfig)}
         if set(fields) - known:
             raise UserInputError(
                 f"[base]: unknown keys {sorted(set(fields) - known)}; known are"
-                f" {', '.join(sorted(known | set(_OTHER_BASE)))}"
+                f" {', '.join(sorted(known | set(BASE_KEYS)))}"
             )
         try:
             return EpisodeConfig(**fields)
@@ -443,8 +445,25 @@ def with_controller(text: str, kind: str) -> str:
 
 
 def load_spec(path: str | Path, *, controller: str | None = None) -> CampaignSpec:
-    """Read a spec file, or a shipped spec by name (:data:`SPECS_DIR`); ``controller``: run
-    it under that controller instead (:func:`with_controller`)."""
+    """Read a spec file, or a shipped spec by name.
+
+    Parameters
+    ----------
+    path : path or str
+        A TOML file, or the name of a spec in :data:`SPECS_DIR` (``quick``, ``robustness``, ...).
+    controller : str, optional
+        Run it under this controller instead of its own (one of :data:`CONTROLLERS`;
+        :func:`with_controller`).
+
+    Returns
+    -------
+    CampaignSpec
+
+    Raises
+    ------
+    UserInputError
+        No such file or spec, not UTF-8 TOML, or a spec that breaks a rule (named).
+    """
     path = Path(path)
     if not path.exists() and (SPECS_DIR / f"{path}.toml").exists():
         path = SPECS_DIR / f"{path}.toml"
