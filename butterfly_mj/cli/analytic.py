@@ -62,7 +62,8 @@ def cmd_design(args: argparse.Namespace) -> int:
     """Search the VHC families for the slowest feasible orbit.
 
     Grid search plus Nelder-Mead over the report's family and eq. 3.10's for the lowest max phi'
-    subject to condition 3.7, F_n >= FN_MIN m g, |F_s|/F_n <= FRICTION_MAX, a separatrix margin
+    subject to condition 3.7, F_n >= FN_MIN m g, the friction the two tilted rim contacts need
+    |F_s| cos(beta)/F_n <= FRICTION_MAX, a separatrix margin
     and a speed floor (about 10 s). --robust: the preset must meet them planned on every
     corner of a parameter box (--box), the slowest such orbit wins."""
     from butterfly_mj.planning.design import DesignSettings, grid_size, parse_box
@@ -98,7 +99,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     params = params_from(args)
     orbit, result = synthesize_from(args, params)
-    vhc, kw = orbit_spec(args).describe(), dict(duration=args.duration, tol=args.tol)
+    vhc = orbit_spec(args).describe()
+    kw = dict(duration=args.duration, tol=args.tol, mu=args.friction_max)
     periods = args.duration / (result.controller.hold_period or args.duration)  # digital loops
     with options.bar(args, periods, "simulate", unit="period") as progress:
         report = simulate_report(params, orbit, result.controller, vhc, start=args.start,
@@ -137,6 +139,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument("--start", choices=["orbit", "rest"], default="orbit")
             add_option(p, "--duration", 10.0, "simulated time [s]", lo=0.1, hi=600)
             add_option(p, "--tol", 1e-3, "converged below this |x_perp|", lo=0, hi=10, open_lo=True)
+            add_options(p, FeasibilityBounds, ["friction_max"])  # a slip verdict past it
         add_vhc(p)
         add_control(p)
         add_outputs(p)

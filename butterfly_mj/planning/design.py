@@ -10,8 +10,10 @@ lowest admissible level; it is found in closed form from two margins:
   relative margin alone would let the speed go to zero.
 
 The remaining constraints are checked on that orbit: alpha sign-definite (condition 3.7),
-F_n >= ``fn_min_over_mg`` m g everywhere, |F_s|/F_n <= ``friction_max``. The search is a grid over
-each family's parameters (progress bar) followed by a Nelder-Mead refinement of the best point.
+F_n >= ``fn_min_over_mg`` m g everywhere, the friction coefficient the ball's two tilted rim
+contacts need (|F_s| cos(beta)/F_n, :mod:`butterfly_mj.model.friction`) <= ``friction_max``.
+The search is a grid over each family's parameters (progress bar) followed by a Nelder-Mead
+refinement of the best point.
 
 Robust design (``robust_box``): a preset (a family member and an initial speed) is planned on
 whatever robot it is used with, so it should stay feasible when the robot differs from the
@@ -68,7 +70,10 @@ class DesignSettings:
     min_margin: float = setting(0.25, "separatrix margin (H - H_sep)/(H_sep - min J)", lo=0, hi=10)
     phidot_floor: float = setting(0.5, "smallest phi' on the orbit [rad/s]", lo=0, hi=20)
     fn_min_over_mg: float = setting(0.5, "bound on F_n [m g]", lo=0, hi=10, flag="--fn-min")
-    friction_max: float = setting(0.3, "bound on |F_s|/F_n", lo=0, hi=10)
+    friction_max: float = setting(
+        0.3, "bound on the friction coefficient the two tilted rim contacts need,"
+        " |F_s| cos(beta)/F_n (a design margin below the model's mu = 1)", lo=0, hi=10,
+    )  # fmt: skip
     families: tuple[str, ...] = FAMILIES
     report_a: tuple[float, float, int] = (-0.8, 0.2, 21)
     report_b: tuple[float, float, int] = (-0.25, 0.1, 15)
@@ -100,6 +105,7 @@ class Candidate:
     phidot_min: float = float("nan")
     Fn_min_N: float = float("nan")
     friction_ratio_max: float = float("nan")
+    mu_required_max: float = float("nan")
     u_peak_Nm: float = float("nan")
     separatrix_margin: float = float("nan")
     feasible: bool = False
@@ -172,6 +178,7 @@ def _corner_check(
     return {
         "Fn_min_over_mg": feas["Fn_min_N"] / (corner.m * corner.g),
         "friction_ratio_max": feas["friction_ratio_max"],
+        "mu_required_max": feas["mu_required_max"],
         "separatrix_margin": orbit.separatrix_margin,
         "phidot_min": orbit.phidot_min,
         "phidot_max": orbit.phidot_max,
@@ -186,8 +193,8 @@ def _fault(check: dict[str, float] | str, settings: DesignSettings) -> tuple[str
         return check, "below the separatrix" in check
     if check["Fn_min_over_mg"] < settings.fn_min_over_mg:
         return f"min F_n {check['Fn_min_over_mg']:.2f} m g < {settings.fn_min_over_mg}", False
-    if check["friction_ratio_max"] > settings.friction_max:
-        return f"|F_s|/F_n {check['friction_ratio_max']:.2f} > {settings.friction_max}", False
+    if check["mu_required_max"] > settings.friction_max:
+        return f"mu needed {check['mu_required_max']:.2f} > {settings.friction_max}", False
     if check["separatrix_margin"] < settings.min_margin:
         return f"separatrix margin {check['separatrix_margin']:.2f} < {settings.min_margin}", True
     if check["phidot_min"] < settings.phidot_floor:
@@ -216,6 +223,7 @@ def _robust_phidot0(params, vhc_of, phidot0: float, settings: DesignSettings) ->
                 {
                     "Fn_min_over_mg": min(c["Fn_min_over_mg"] for c in checks),
                     "friction_ratio_max": max(c["friction_ratio_max"] for c in checks),
+                    "mu_required_max": max(c["mu_required_max"] for c in checks),
                     "separatrix_margin": min(c["separatrix_margin"] for c in checks),
                     "phidot_min": min(c["phidot_min"] for c in checks),
                     "phidot_max": max(c["phidot_max"] for c in checks),
@@ -289,12 +297,13 @@ def evaluate_candidate(
     cand.phidot_min = orbit.phidot_min
     cand.Fn_min_N = feas["Fn_min_N"]
     cand.friction_ratio_max = feas["friction_ratio_max"]
+    cand.mu_required_max = feas["mu_required_max"]
     cand.u_peak_Nm = feas["u_peak_Nm"]
     cand.separatrix_margin = orbit.separatrix_margin
     if feas["Fn_min_N"] < settings.fn_min_over_mg * mg:
         cand.reason = f"F_n < {settings.fn_min_over_mg} m g"
-    elif feas["friction_ratio_max"] > settings.friction_max:
-        cand.reason = f"|F_s|/F_n > {settings.friction_max}"
+    elif feas["mu_required_max"] > settings.friction_max:
+        cand.reason = f"mu needed > {settings.friction_max}"
     else:
         cand.feasible = True
     return cand

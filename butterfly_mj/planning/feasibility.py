@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.fields import check, setting
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.model.friction import friction_required, wedge_cos
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = [
@@ -37,7 +38,12 @@ class FeasibilityBounds:
         " grazing orbit and holds nothing below 0.03 m g (its impedance floor); the default"
         " keeps a margin over both", lo=0, hi=10, flag="--fn-min",
     )  # fmt: skip
-    friction_max: float = setting(1.0, "largest |F_s|/F_n (the friction coefficient)", lo=0, hi=10)
+    friction_max: float = setting(
+        1.0, "friction coefficient mu of each of the ball's two rim contacts (the MuJoCo"
+        " model's: 1); the orbit may need at most mu = |F_s| cos(beta)/F_n, the contact"
+        " normals tilted by beta (sin beta = d / 2 R_b): on two edges the ball can take"
+        " mu F_n / cos(beta) along the rim", lo=0, hi=10, open_lo=True,
+    )  # fmt: skip
     min_margin: float = setting(
         0.0, "least separatrix margin (H - H_sep)/(H_sep - min J)", lo=0, hi=10
     )
@@ -67,8 +73,11 @@ def orbit_feasibility(orbit: PeriodicOrbit, *, n: int = 2001) -> dict[str, Any]:
 
     Returns
     -------
-    dict with arrays ``phi``, ``Fn``, ``Fs``, ``u`` (shape (n,)) and the scalars ``Fn_min_N``,
-    ``friction_ratio_max`` (max |F_s|/F_n; inf where F_n <= 0), ``u_peak_Nm``.
+    dict
+        Arrays ``phi``, ``Fn``, ``Fs``, ``u`` (shape (n,)) and the scalars ``Fn_min_N``,
+        ``friction_ratio_max`` (max of the in-plane |F_s|/F_n; inf where F_n <= 0),
+        ``mu_required_max`` (max of the friction coefficient the two tilted contacts need,
+        :func:`~butterfly_mj.model.friction.friction_required`), ``u_peak_Nm``.
     """
     params = orbit.reduced.params
     geometry = orbit.reduced.geometry
@@ -83,6 +92,7 @@ def orbit_feasibility(orbit: PeriodicOrbit, *, n: int = 2001) -> dict[str, Any]:
         "u": u,
         "Fn_min_N": float(np.min(Fn)),
         "friction_ratio_max": float(np.max(ratio)),
+        "mu_required_max": float(np.max(friction_required(params, Fn, Fs))),
         "u_peak_Nm": float(np.max(np.abs(u))),
     }
 
@@ -102,10 +112,12 @@ def orbit_verdict(orbit: PeriodicOrbit, bounds, feas: dict | None = None) -> lis
             f" {bounds.fn_min_over_mg:g} m g"
             + (" (negative: the ball would leave the rim)" if feas["Fn_min_N"] < 0 else "")
         )
-    if feas["friction_ratio_max"] > bounds.friction_max:
+    if feas["mu_required_max"] > bounds.friction_max:
+        beta = np.degrees(np.arccos(wedge_cos(params)))
         reasons.append(
-            f"|F_s|/F_n reaches {feas['friction_ratio_max']:.3g}, above {bounds.friction_max:g}"
-            " (the ball would slip)"
+            f"|F_s|/F_n reaches {feas['friction_ratio_max']:.3g}: on its two rim edges (normals"
+            f" tilted by {beta:.0f} deg) the ball needs mu = {feas['mu_required_max']:.3g},"
+            f" above {bounds.friction_max:g} (the ball would slip)"
         )
     if orbit.separatrix_margin < bounds.min_margin:
         reasons.append(
@@ -118,10 +130,13 @@ def orbit_verdict(orbit: PeriodicOrbit, bounds, feas: dict | None = None) -> lis
 
 def orbit_summary(orbit: PeriodicOrbit, bounds: FeasibilityBounds | None = None) -> dict[str, Any]:
     """The numbers ``butterfly-mj plan`` reports for an orbit (JSON-ready), with the verdict
-    against ``bounds``."""
+    against ``bounds``: ``friction_ratio`` is the fraction of the available friction the orbit
+    uses (``mu_required_max`` over ``bounds.friction_max``), ``friction_ratio_max`` the
+    in-plane |F_s|/F_n."""
     params = orbit.reduced.params
+    bounds = bounds or FeasibilityBounds()
     feas = orbit_feasibility(orbit)
-    reasons = orbit_verdict(orbit, bounds or FeasibilityBounds(), feas)
+    reasons = orbit_verdict(orbit, bounds, feas)
     mg = params.m * params.g
     return {
         "feasible": not reasons,
@@ -135,6 +150,9 @@ def orbit_summary(orbit: PeriodicOrbit, bounds: FeasibilityBounds | None = None)
         "Fn_min_N": feas["Fn_min_N"],
         "Fn_min_over_mg": feas["Fn_min_N"] / mg,
         "friction_ratio_max": feas["friction_ratio_max"],
+        "mu_required_max": feas["mu_required_max"],
+        "friction_ratio": feas["mu_required_max"] / bounds.friction_max,
+        "contact_tilt_deg": float(np.degrees(np.arccos(wedge_cos(params)))),
         "u_peak_Nm": feas["u_peak_Nm"],
         "equilibria": [{"phi": e["phi"], "type": e["type"]} for e in orbit.reduced.equilibria()],
         "alpha_sign_definite": True,

@@ -4,9 +4,10 @@
 the orbit or from rest and summarises it as ``butterfly-mj simulate`` reports it: the transverse
 norm (final, largest, over the last period), its verdict by :mod:`butterfly_mj.outcome`'s rule
 judged over the last period with ``tol`` (``converged`` is its alias), the normal-force
-multiplier F_n and the torque. The controller is any callable
-``controller(state) -> torque`` with ``transverse(states)`` and ``describe()``; this module does
-not import :mod:`controllers`.
+multiplier F_n, the friction the two tilted rim contacts need (a ``slip`` verdict where it
+exceeds the friction coefficient ``mu``, :mod:`butterfly_mj.model.friction`) and the torque.
+The controller is any callable ``controller(state) -> torque`` with ``transverse(states)`` and
+``describe()``; this module does not import :mod:`controllers`.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from butterfly_mj.control import as_controller
 from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
-from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel
+from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
+from butterfly_mj.model.friction import friction_required
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.sampled_sim import simulate_sampled
 from butterfly_mj.outcome import OutcomeRecorder, reason_code
@@ -80,6 +82,7 @@ def simulate_closed_loop(
     duration: float = 10.0,
     tol: float = 1e-3,
     sample_rate: float = 200.0,
+    mu: float = 1.0,
     progress: Progress | None = None,
 ) -> tuple[dict[str, Any], ClosedLoopRun, Array]:
     """Run the analytic closed loop; returns the summary, the run and x_perp (n, 3).
@@ -88,13 +91,18 @@ def simulate_closed_loop(
     held for each period (:func:`~butterfly_mj.model.sampled_sim.simulate_sampled`); otherwise
     the torque acts continuously on the constrained model. Either way the contact is judged
     unilateral: the run ends with ``lost_contact`` where the normal-force multiplier F_n falls
-    below zero (the real ball leaves the rim there), and then it has not converged.
-    ``progress`` gets the control periods done (digital loops).
+    below zero (the real ball leaves the rim there), and then it has not converged; the run
+    ``slip`` s where the friction coefficient its two rim contacts need, |F_s| cos(beta)/F_n of
+    the multipliers, exceeds ``mu`` (the planar model itself cannot slip, so this is the
+    verdict a real ball would meet). ``progress`` gets the control periods done (digital
+    loops).
     """
     if not (np.isfinite(duration) and duration > 0):
         raise UserInputError(f"--duration: must be positive, got {duration}")
     if not (np.isfinite(tol) and tol > 0):
         raise UserInputError(f"--tol: must be positive, got {tol}")
+    if not (np.isfinite(mu) and mu > 0):
+        raise UserInputError(f"--friction-max: must be positive, got {mu}")
     x0 = start_state(orbit, start)
     controller = as_controller(controller)
     if controller.hold_period:
@@ -110,7 +118,12 @@ def simulate_closed_loop(
     recorder = OutcomeRecorder(1, converge_tol=tol, judge_window_s=window, end_s=run.t[-1],
                                control_period=hold or 1.0 / sample_rate)  # fmt: skip
     recorder.record([0], run.t, norm[None], fn=run.Fn[None], torque=run.torque[None])
-    reason = reason_code("lost_contact" if run.lost_contact else None)
+    # the tangential multiplier along the run, for the friction the wedge must give
+    _, fs = contact_forces(ExcessiveModel(params), run.states, run.torque)
+    mu_needed = friction_required(params, run.Fn, fs)
+    slipped = not run.lost_contact and bool(np.any(mu_needed > mu))
+    ended = "lost_contact" if run.lost_contact else "slip" if slipped else None
+    reason = reason_code(ended)
     outcome = recorder.finish([reason], [run.t[-1]]).row()
     summary = {
         "model": "analytic",
@@ -119,11 +132,14 @@ def simulate_closed_loop(
         "duration_s": float(run.t[-1]),
         "verdict": outcome["verdict"],
         "converged": outcome["verdict"] == "attracted",  # the verdict's alias, for one release
-        "terminated_reason": "lost_contact" if run.lost_contact else None,
+        "terminated_reason": ended,
         "transverse_norm_final": float(norm[-1]),
         "transverse_norm_max": float(np.max(norm)),
         "transverse_norm_last_period": float(np.max(norm[last])),
         "Fn_min_N": float(np.min(run.Fn)),
+        "mu_required_max": float(np.max(mu_needed)),
+        "friction_ratio": float(np.max(mu_needed)) / mu,
+        "friction_ratio_max": float(np.max(np.abs(fs) / np.where(run.Fn > 0, run.Fn, np.nan))),
         "lost_contact": run.lost_contact,
         "torque_peak_Nm": float(np.max(np.abs(run.torque))),
         "phidot_min": float(np.min(run.states[:, 3])),
