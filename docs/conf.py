@@ -69,7 +69,6 @@ sphinx_gallery_conf = {
 }
 
 html_theme = "alabaster"
-html_static_path = ["_static"]
 html_title = f"butterfly-mj {version}"
 html_theme_options = {"description": "The Butterfly Robot, modelled and validated in MuJoCo"}
 
