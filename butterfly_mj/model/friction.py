@@ -26,14 +26,13 @@ slips at any step (mu_required 1.27: 129, 100, 83 mm/s at 0.125, 0.0625, 0.03125
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.model.params import RobotParams
 
-__all__ = ["wedge_cos", "friction_required"]
+__all__ = ["wedge_cos", "contact_tilt_deg", "in_plane_ratio", "friction_required"]
 
 Array = NDArray[np.float64]
 
@@ -55,7 +54,18 @@ def wedge_cos(params: RobotParams) -> float:
     return math.sqrt(max(0.0, 1.0 - s * s))
 
 
-def friction_required(params: RobotParams, fn: ArrayLike, fs: ArrayLike) -> Any:
+def contact_tilt_deg(params: RobotParams) -> float:
+    """beta, the tilt of the contact normals out of the plane [deg] (49 on the report's robot)."""
+    return math.degrees(math.acos(wedge_cos(params)))
+
+
+def in_plane_ratio(fn: ArrayLike, fs: ArrayLike) -> Array:
+    """|F_s| / F_n of the planar model's forces (any shape); inf where F_n <= 0."""
+    fn, fs = np.asarray(fn, dtype=float), np.asarray(fs, dtype=float)
+    return np.where(fn > 0, np.abs(fs) / np.where(fn > 0, fn, 1.0), np.inf)
+
+
+def friction_required(params: RobotParams, fn: ArrayLike, fs: ArrayLike) -> Array:
     """The friction coefficient each of the two contacts needs, |F_s| cos beta / F_n.
 
     Parameters
@@ -70,6 +80,4 @@ def friction_required(params: RobotParams, fn: ArrayLike, fs: ArrayLike) -> Any:
     ndarray
         The shape of ``fn``; inf where F_n <= 0 (no contact can hold the ball there).
     """
-    fn, fs = np.asarray(fn, dtype=float), np.asarray(fs, dtype=float)
-    safe = np.where(fn > 0, fn, 1.0)
-    return np.where(fn > 0, np.abs(fs) * wedge_cos(params) / safe, np.inf)
+    return in_plane_ratio(fn, fs) * wedge_cos(params)

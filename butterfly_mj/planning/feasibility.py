@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from butterfly_mj.fields import check, setting
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
-from butterfly_mj.model.friction import friction_required, wedge_cos
+from butterfly_mj.model.friction import contact_tilt_deg, friction_required, in_plane_ratio
 from butterfly_mj.planning.orbit import PeriodicOrbit
 
 __all__ = [
@@ -84,7 +84,7 @@ def orbit_feasibility(orbit: PeriodicOrbit, *, n: int = 2001) -> dict[str, Any]:
     phi = np.linspace(orbit.phi0, orbit.phi0 + TWO_PI, n)
     u = invariance_torque(GeneralizedModel(params, geometry), orbit, phi)
     Fn, Fs = contact_forces(ExcessiveModel(params, geometry), orbit.state(phi), u)
-    ratio = np.where(Fn > 0, np.abs(Fs) / np.where(Fn > 0, Fn, 1.0), np.inf)
+    ratio = in_plane_ratio(Fn, Fs)
     return {
         "phi": phi,
         "Fn": Fn,
@@ -113,7 +113,7 @@ def orbit_verdict(orbit: PeriodicOrbit, bounds, feas: dict | None = None) -> lis
             + (" (negative: the ball would leave the rim)" if feas["Fn_min_N"] < 0 else "")
         )
     if feas["mu_required_max"] > bounds.friction_max:
-        beta = np.degrees(np.arccos(wedge_cos(params)))
+        beta = contact_tilt_deg(params)
         reasons.append(
             f"|F_s|/F_n reaches {feas['friction_ratio_max']:.3g}: on its two rim edges (normals"
             f" tilted by {beta:.0f} deg) the ball needs mu = {feas['mu_required_max']:.3g},"
@@ -152,7 +152,7 @@ def orbit_summary(orbit: PeriodicOrbit, bounds: FeasibilityBounds | None = None)
         "friction_ratio_max": feas["friction_ratio_max"],
         "mu_required_max": feas["mu_required_max"],
         "friction_ratio": feas["mu_required_max"] / bounds.friction_max,
-        "contact_tilt_deg": float(np.degrees(np.arccos(wedge_cos(params)))),
+        "contact_tilt_deg": contact_tilt_deg(params),
         "u_peak_Nm": feas["u_peak_Nm"],
         "equilibria": [{"phi": e["phi"], "type": e["type"]} for e in orbit.reduced.equilibria()],
         "alpha_sign_definite": True,

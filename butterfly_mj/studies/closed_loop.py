@@ -23,7 +23,7 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.io import Progress, Report
 from butterfly_mj.model.analytic_sim import simulate_excessive
 from butterfly_mj.model.dynamics import ExcessiveModel, GeneralizedModel, contact_forces
-from butterfly_mj.model.friction import friction_required
+from butterfly_mj.model.friction import friction_required, in_plane_ratio
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.model.sampled_sim import simulate_sampled
 from butterfly_mj.outcome import OutcomeRecorder, reason_code
@@ -139,7 +139,7 @@ def simulate_closed_loop(
         "Fn_min_N": float(np.min(run.Fn)),
         "mu_required_max": float(np.max(mu_needed)),
         "friction_ratio": float(np.max(mu_needed)) / mu,
-        "friction_ratio_max": float(np.max(np.abs(fs) / np.where(run.Fn > 0, run.Fn, np.nan))),
+        "friction_ratio_max": float(np.max(in_plane_ratio(run.Fn, fs))),
         "lost_contact": run.lost_contact,
         "torque_peak_Nm": float(np.max(np.abs(run.torque))),
         "phidot_min": float(np.min(run.states[:, 3])),
