@@ -34,6 +34,7 @@ from butterfly_mj.io import to_jsonable
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
+from controllers.implemented import implemented_multipliers
 from controllers.lqr import TransverseLQR
 from controllers.lyapunov import LyapunovError, synthesize_lyapunov_gains
 from controllers.orbital import ORBITAL, orbital_controller
@@ -209,9 +210,12 @@ def stabilize(
         MuJoCo at 1 ms: 0.00406, 0.00408, 0.00159, 0.00159), so only the prediction is kept.
         The JSON adds ``sampled_multipliers_abs``, the law's multipliers lifted over the period
         with v held (the check itself is the continuous-time one). ``continuous``: the gains
-        at the state read.
+        at the state read. With either, the JSON's ``implemented_multipliers_abs`` (and
+        ``implemented_phase_multiplier_abs``) are those of the loop that runs, the torque held
+        for ``hold`` seconds (:mod:`controllers.implemented`).
     hold : float
-        The hold (control) period [s] of ``sampled`` gains.
+        The hold (control) period [s]: of ``sampled`` gains, and of the loop whose multipliers
+        the JSON reports (``implemented_multipliers_abs``) for either kind of gains.
     progress : callable, optional
         Called with the seconds spent in the convex LMI's solver, every 0.1 s (``lmi`` only;
         not part of the cache key).
@@ -317,6 +321,8 @@ def _solve_gains(
          **({"fourier": fourier, "samples": samples} if solver == "lmi" else {})},
         hold_period=hold if gains == "sampled" else None,
     )  # fmt: skip
+    running = implemented_multipliers(orbit, controller, hold)
+    extra.update(running.summary(), implemented_hold_s=running.hold)
     return Stabilization(
         solver=solver,
         t=t_k,

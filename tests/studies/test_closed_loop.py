@@ -36,6 +36,8 @@ def test_stabilize_cli_json(tmp_path):
         "gramian_eigenvalues",
         "gain_min",
         "gain_max",
+        "implemented_multipliers_abs",
+        "implemented_phase_multiplier_abs",
     ):
         assert key in data
     assert data["prde_residual_max"] <= 1e-8
