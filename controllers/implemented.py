@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,12 +70,15 @@ class ImplementedMultipliers:
     hold: float
     monodromy: Array
 
+    #: The keys :meth:`summary` writes.
+    KEYS: ClassVar[tuple[str, ...]] = (
+        "implemented_multipliers_abs", "implemented_phase_multiplier_abs", "implemented_hold_s",
+    )  # fmt: skip
+
     def summary(self) -> dict[str, Any]:
         """The JSON keys of ``butterfly-mj stabilize``."""
-        return {
-            "implemented_multipliers_abs": np.abs(self.transverse).tolist(),
-            "implemented_phase_multiplier_abs": abs(self.phase),
-        }
+        values = (np.abs(self.transverse).tolist(), abs(self.phase), self.hold)
+        return dict(zip(self.KEYS, values, strict=True))
 
 
 def implemented_multipliers(

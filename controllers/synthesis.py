@@ -34,7 +34,7 @@ from butterfly_mj.io import to_jsonable
 from butterfly_mj.planning.orbit import PeriodicOrbit
 from controllers.floquet import FloquetResult, floquet, monodromy
 from controllers.gramian import controllability_gramian
-from controllers.implemented import implemented_multipliers
+from controllers.implemented import ImplementedMultipliers, implemented_multipliers
 from controllers.lqr import TransverseLQR
 from controllers.lyapunov import LyapunovError, synthesize_lyapunov_gains
 from controllers.orbital import ORBITAL, orbital_controller
@@ -258,6 +258,13 @@ def stabilize(
     surface = getattr(law, "surface", None)  # the sliding-mode laws' Floquet evidence
     if surface is not None:
         extra["sliding_surface"] = surface.describe()
+    # The loop that runs is the sliding-mode law's: linearise it instead of the LQR beneath.
+    # Super-twisting's integral is a state of its own that one hold from a fresh memory does
+    # not see, so its loop has no such multipliers here.
+    for key in ImplementedMultipliers.KEYS:
+        extra.pop(key, None)
+    if kind == "smc":
+        extra.update(implemented_multipliers(orbit, law, kwargs.get("hold", 1e-3)).summary())
     return dataclasses.replace(result, controller=law, extra=extra)
 
 
@@ -321,8 +328,7 @@ def _solve_gains(
          **({"fourier": fourier, "samples": samples} if solver == "lmi" else {})},
         hold_period=hold if gains == "sampled" else None,
     )  # fmt: skip
-    running = implemented_multipliers(orbit, controller, hold)
-    extra.update(running.summary(), implemented_hold_s=running.hold)
+    extra.update(implemented_multipliers(orbit, controller, hold).summary())
     return Stabilization(
         solver=solver,
         t=t_k,

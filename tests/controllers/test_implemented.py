@@ -5,7 +5,7 @@ from butterfly_mj.errors import UserInputError
 from butterfly_mj.model.dynamics import GeneralizedModel
 from butterfly_mj.model.sampled_sim import simulate_sampled
 from controllers.implemented import implemented_multipliers
-from controllers.synthesis import stabilize
+from controllers.synthesis import ControlSettings, stabilize
 from controllers.transverse import TransverseModel
 
 # A weak input weight, so the loop's multipliers (about 0.05) are large enough to be measured by
@@ -76,3 +76,15 @@ def test_implemented_multipliers_refuse_a_bad_hold(designed):
     for hold in (0.0, -1e-3, float("nan"), designed.period):
         with pytest.raises(UserInputError, match="hold"):
             implemented_multipliers(designed, law, hold)
+
+
+def test_the_sliding_mode_loop_reports_its_own_multipliers(designed):
+    """The boundary-layer law keeps the LQR loop's slow multipliers and drives the fast one far
+    faster (it acts on the surface of the slow Floquet subspace); super-twisting's integral is
+    a state one hold does not see, so it reports none."""
+    key = "implemented_multipliers_abs"
+    lqr = stabilize(designed).extra[key]
+    smc = stabilize(designed, ControlSettings(controller="smc")).extra[key]
+    np.testing.assert_allclose(smc[:2], lqr[:2], rtol=0.02)
+    assert smc[2] < 1e-3 * lqr[2]
+    assert key not in stabilize(designed, ControlSettings(controller="smc-twisting")).extra
