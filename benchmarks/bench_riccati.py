@@ -8,6 +8,7 @@ import numpy as np
 
 from butterfly_mj.model.params import RobotParams
 from butterfly_mj.planning.presets import orbit_from_preset
+from controllers.implemented import implemented_multipliers
 from controllers.lqr import TransverseLQR
 from controllers.riccati_lmi import solve_lmi
 from controllers.riccati_reference import solve_periodic_riccati
@@ -60,4 +61,15 @@ def run() -> list[tuple[str, str]]:
     rows.append(
         ("TransverseLQR call, 10k states", f"{(time.perf_counter() - start) / 20 * 1e3:.2f} ms")
     )
+    # What stabilize adds for the loop that runs (one batched hold of 8 N states, N = T / h).
+    for hold in (1e-3, 1e-2):
+        start = time.perf_counter()
+        implemented_multipliers(orbit, ctrl, hold)
+        rows.append(
+            (
+                f"designed: implemented multipliers, {hold * 1e3:g} ms holds"
+                f" ({round(orbit.period / hold)} holds)",
+                f"{time.perf_counter() - start:.2f} s",
+            )
+        )
     return rows

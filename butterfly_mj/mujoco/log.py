@@ -123,6 +123,15 @@ class EpisodeLog:
         last = self.t >= self.duration_s - window_s - 1e-9
         return float(np.max(np.linalg.norm(self.x_perp[last], axis=1))) if last.any() else None
 
+    def transverse_norm_mean_second_half(self) -> float | None:
+        """Mean ``|x_perp|`` over the second half of the episode (None without x_perp): a
+        noise-driven loop's level, far steadier than the last period's peak (60 s from rest
+        with a 0.37 mrad camera model, 8 seeds: peaks 0.044-0.142, means 0.0089-0.0101)."""
+        if not self.t.size or not np.all(np.isfinite(self.x_perp)):
+            return None
+        half = self.t >= 0.5 * self.duration_s - 1e-9
+        return float(np.mean(np.linalg.norm(self.x_perp[half], axis=1)))
+
     def outcome(self) -> Outcome:
         """The episode's verdict and metrics (a one-row :class:`~butterfly_mj.outcome.Outcome`),
         by the same recorder as a batched sweep's."""
@@ -148,6 +157,7 @@ class EpisodeLog:
             "contact_drops": self.contact_drops,
             "Fn_min_N": row["Fn_min_N"],
             "transverse_norm_last_period": self.transverse_norm_over(self.period_s or duration),
+            "transverse_norm_mean_second_half": self.transverse_norm_mean_second_half(),
             "realtime_factor": duration / wall if wall > 0 else None,
             "steps_per_second": self.physics_steps / wall if wall > 0 else None,
             "cpu_s_per_sim_s": cpu / duration if duration > 0 else None,

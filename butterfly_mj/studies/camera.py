@@ -99,7 +99,8 @@ def _episode(job) -> dict[str, Any]:
     params, orbit, controller, config, camera, sensor = job
     summary, _ = run_mujoco_episode(params, orbit, controller, config, start="rest",
                                     sensor=sensor, camera=camera)  # fmt: skip
-    keys = ("verdict", "terminated_reason", "transverse_norm_last_period", "phi_est_rms_rad",
+    keys = ("verdict", "terminated_reason", "transverse_norm_last_period",
+            "transverse_norm_mean_second_half", "phi_est_rms_rad",
             "phidot_est_rms_rad_s", "detection_rms_rad", "cpu_s_per_sim_s")  # fmt: skip
     return {**dataclasses.asdict(camera), "sensor": sensor.sensor,
             "image": list(sensor.camera_size), **{k: summary.get(k) for k in keys}}  # fmt: skip
@@ -170,7 +171,11 @@ def budget_report(params, orbit, controller, config: EpisodeConfig, *, rendered:
             {"rate_hz": m["rate_hz"], "image": r["image"],
              "rendered": r["transverse_norm_last_period"],
              "camera_model": m["transverse_norm_last_period"],
-             "ratio": r["transverse_norm_last_period"] / m["transverse_norm_last_period"]}
+             "ratio": r["transverse_norm_last_period"] / m["transverse_norm_last_period"],
+             "rendered_mean": r["transverse_norm_mean_second_half"],
+             "camera_model_mean": m["transverse_norm_mean_second_half"],
+             "ratio_mean": r["transverse_norm_mean_second_half"]
+             / m["transverse_norm_mean_second_half"]}
             for r, m in zip(result["rendered"], modelled, strict=True)
         ]  # fmt: skip
     summary["table"] = result["runs"]

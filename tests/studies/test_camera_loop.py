@@ -46,8 +46,12 @@ def test_an_uncompensated_latency_costs_more_than_a_compensated_one(params, desi
 @pytest.mark.slow
 def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_command):
     """640 x 480, 60 Hz, 8 ms, run as the README writes it: the camera issue's bars, and the
-    band RESULTS.md states on the installed MuJoCo (0.03-0.06; measured 0.039 on 4.2, 0.051 on
-    4.0.1, 0.043 on 4.1 by an audit)."""
+    loop's noise level where the camera model with the detector's measured 0.37 mrad puts it.
+
+    The level is the mean |x_perp| over the second half, not the last period's peak: that peak
+    is heavy-tailed (8 seeds of the camera model: 0.044-0.064 and one 0.142; the rendered run
+    read 0.039 on one machine and 0.066 on another, MuJoCo 4.2 both), the mean is not (the 8
+    seeds: 0.0089-0.0101; rendered: 0.0081). The band is the seeds' range widened by a third."""
     out = tmp_path / "camera.json"
     argv = readme_command("episode --sensor camera ")
     assert argv[argv.index("--duration") + 1] == "60"
@@ -55,7 +59,7 @@ def test_the_rendered_camera_holds_the_orbit_for_a_minute(tmp_path, readme_comma
     s = json.loads(out.read_text())
     assert (s["camera_rate_hz"], s["latency_s"], s["camera"]["image"]) == (60, 0.008, [640, 480])
     assert s["terminated_reason"] is None and not s["lost_contact"]
-    assert 0.03 <= s["transverse_norm_last_period"] <= 0.06  # the stated band
+    assert 0.75 * 0.0089 <= s["transverse_norm_mean_second_half"] <= 1.33 * 0.0101
     assert s["detection_rms_rad"] <= 1e-3 and abs(s["detection_bias_rad"]) <= 0.2e-3
     assert s["cpu_s_per_sim_s"] > 0
 
@@ -85,12 +89,15 @@ def test_the_detector_is_as_results_states_on_the_installed_mujoco(tmp_path, rea
 
 @pytest.mark.slow
 def test_the_rendered_budget_is_as_results_states_on_the_installed_mujoco(tmp_path, readme_command):
-    """`camera budget --rendered` as written: each rendered run's transverse norm is 0.5-1.0
-    of the camera model's with the calibrated noise (measured 0.73, 0.72, 0.64 on MuJoCo 4.2)."""
+    """`camera budget --rendered` as written: at every rate the rendered camera in the loop acts
+    as the camera model with the detector's calibrated noise and bias: the mean transverse norm
+    over each run's second half within a third of the model's (measured 0.95, 1.03, 0.99 at 30,
+    60, 120 Hz; the last period's peaks, one realisation each, gave 1.32, 0.94, 0.55 on one
+    machine and 0.73, 0.72, 0.64 on another)."""
     out = tmp_path / "budget.json"
     argv = readme_command("camera budget --rendered")
     cut = argv.index("--json")
     assert main([*argv[:cut], "--no-progress", "--json", str(out)]) == 0
     rows = json.loads(out.read_text())["rendered_vs_model"]
     assert [r["rate_hz"] for r in rows] == [30.0, 60.0, 120.0]
-    assert all(0.5 <= r["ratio"] <= 1.0 for r in rows), [r["ratio"] for r in rows]
+    assert all(0.75 <= r["ratio_mean"] <= 1.33 for r in rows), [r["ratio_mean"] for r in rows]
