@@ -121,7 +121,7 @@ def implemented_multipliers(
     start = (base[:, None, :] + offsets[None]).reshape(-1, 4)
     run = simulate_sampled(model, law, coords.state(start[:, 0], start[:, 1:]), h,
                            control_period=h, substeps=math.ceil(h / MAX_STEP - 1e-9),
-                           unilateral=False)  # fmt: skip
+                           unilateral=False, forces=False)  # fmt: skip
     phi, x_perp = coords.coordinates(run.states[:, -1])
     end = np.column_stack([phi, x_perp]).reshape(n, 8, 4)
     jacobians = np.swapaxes(end[:, :4] - end[:, 4:], 1, 2) / (2 * step)  # [i][:, j] = d out/d e_j

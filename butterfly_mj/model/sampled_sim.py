@@ -77,14 +77,19 @@ def simulate_sampled(
     torque_limit: float | None = None,
     integrator: str = "rk4",
     progress: Callable[[int], None] | None = None,
+    forces: bool = True,
 ) -> SampledRun:
     """Integrate the sampled-data closed loop from the states ``x0`` (n, 4); see the module
-    docstring. ``progress`` is called with the control periods done, every 1000."""
+    docstring. ``progress`` is called with the control periods done, every 1000.
+    ``forces=False`` (only with ``unilateral=False``) skips the multipliers: ``Fn`` stays NaN
+    (a linearisation needs the states alone, and the multipliers cost as much as the steps)."""
     x = np.atleast_2d(np.asarray(x0, dtype=float)).copy()
     if x.shape[1] != 4 or not np.all(np.isfinite(x)):
         raise UserInputError("x0: expected finite states of shape (n, 4)")
     if not (control_period > 0 and duration > 0 and substeps >= 1):
         raise UserInputError("duration, control_period > 0 and substeps >= 1 required")
+    if unilateral and not forces:
+        raise UserInputError("forces=False: the unilateral contact is judged on F_n")
     exc = ExcessiveModel(model.params, model.geometry)
     n = x.shape[0]
     k = int(round(duration / control_period))
@@ -109,7 +114,7 @@ def simulate_sampled(
         u = np.asarray(controller(xs, **rows_of(controller, live)), dtype=float).reshape(-1)
         if torque_limit is not None:
             u = np.clip(u, -torque_limit, torque_limit)
-        fn, _ = contact_forces(exc, xs, u)
+        fn = contact_forces(exc, xs, u)[0] if forces else np.nan
         states[live, i], torque[live, i], Fn[live, i] = xs, u, fn
         if unilateral and np.any(fn < 0):
             off = fn < 0

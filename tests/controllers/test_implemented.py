@@ -88,3 +88,18 @@ def test_the_sliding_mode_loop_reports_its_own_multipliers(designed):
     np.testing.assert_allclose(smc[:2], lqr[:2], rtol=0.02)
     assert smc[2] < 1e-3 * lqr[2]
     assert key not in stabilize(designed, ControlSettings(controller="smc-twisting")).extra
+
+
+def test_the_loop_without_multipliers_steps_the_same_states(designed, gen_model):
+    """``forces=False`` (what the linearisation uses) changes nothing but F_n, and is refused
+    where the contact is judged on F_n."""
+    law = stabilize(designed).controller
+    phi = np.array([designed.phi0, designed.phi0 + 1.0])
+    x0 = TransverseModel(designed).state(phi, np.array([[0.01, 0.0, 0.05], [0.0, -0.02, 0.0]]))
+    kw = {"control_period": 1e-3, "unilateral": False}
+    full = simulate_sampled(gen_model, law, x0, 0.2, **kw)
+    bare = simulate_sampled(gen_model, law, x0, 0.2, forces=False, **kw)
+    assert np.array_equal(full.states, bare.states) and np.all(np.isnan(bare.Fn))
+    assert np.all(np.isfinite(full.Fn))
+    with pytest.raises(UserInputError, match="forces"):
+        simulate_sampled(gen_model, law, x0, 0.2, forces=False)
