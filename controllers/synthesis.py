@@ -261,10 +261,11 @@ def stabilize(
     # The loop that runs is the sliding-mode law's: linearise it instead of the LQR beneath.
     # Super-twisting's integral is a state of its own that one hold from a fresh memory does
     # not see, so its loop has no such multipliers here.
+    hold = extra["implemented_hold_s"]  # T / N: the same N holds again
     for key in ImplementedMultipliers.KEYS:
-        extra.pop(key, None)
+        extra.pop(key)
     if kind == "smc":
-        extra.update(implemented_multipliers(orbit, law, kwargs.get("hold", 1e-3)).summary())
+        extra.update(implemented_multipliers(orbit, law, hold).summary())
     return dataclasses.replace(result, controller=law, extra=extra)
 
 
