@@ -116,21 +116,23 @@ class EpisodeLog:
         """Simulated time [s] (to the end of the last physics step)."""
         return self.physics_steps * float(self.metadata["timestep_s"])
 
-    def transverse_norm_over(self, window_s: float) -> float | None:
-        """Largest ``|x_perp|`` over the last ``window_s`` of the episode (None without x_perp)."""
+    def _transverse_norms_from(self, start_s: float) -> Array | None:
+        """``|x_perp|`` at the instants from ``start_s`` on (None without x_perp)."""
         if not self.t.size or not np.all(np.isfinite(self.x_perp)):
             return None
-        last = self.t >= self.duration_s - window_s - 1e-9
-        return float(np.max(np.linalg.norm(self.x_perp[last], axis=1))) if last.any() else None
+        return np.linalg.norm(self.x_perp[self.t >= start_s - 1e-9], axis=1)
+
+    def transverse_norm_over(self, window_s: float) -> float | None:
+        """Largest ``|x_perp|`` over the last ``window_s`` of the episode (None without x_perp)."""
+        norms = self._transverse_norms_from(self.duration_s - window_s)
+        return float(norms.max()) if norms is not None and norms.size else None
 
     def transverse_norm_mean_second_half(self) -> float | None:
         """Mean ``|x_perp|`` over the second half of the episode (None without x_perp): a
         noise-driven loop's level, far steadier than the last period's peak (60 s from rest
         with a 0.37 mrad camera model, 8 seeds: peaks 0.044-0.142, means 0.0089-0.0101)."""
-        if not self.t.size or not np.all(np.isfinite(self.x_perp)):
-            return None
-        half = self.t >= 0.5 * self.duration_s - 1e-9
-        return float(np.mean(np.linalg.norm(self.x_perp[half], axis=1)))
+        norms = self._transverse_norms_from(0.5 * self.duration_s)
+        return float(norms.mean()) if norms is not None and norms.size else None
 
     def outcome(self) -> Outcome:
         """The episode's verdict and metrics (a one-row :class:`~butterfly_mj.outcome.Outcome`),
